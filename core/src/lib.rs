@@ -1,0 +1,12 @@
+//! Cairn's domain logic, with no UI: scenes and their files, rendering, the physics twin,
+//! support relations, synthetic scene generation.
+//!
+//! Data flows one way: scene -> perception -> collapse prediction -> support graph -> planner ->
+//! plan -> validation in the physics twin. See ARCHITECTURE.md for the map.
+
+pub mod io;
+pub mod render;
+pub mod scene;
+pub mod sim;
+pub mod support;
+pub mod synth;

@@ -1,0 +1,414 @@
+//! What the camera sees of a set of boxes in a shelf: depth, instance masks and a shaded colour
+//! image, by rasterising box faces into a z-buffer. Optionally with a depth-sensor noise model.
+//!
+//! Rasterising beats ray casting here by a wide margin: a scene is a few dozen triangles against
+//! 300k pixels, so each pixel touches only the few triangles whose screen box covers it.
+
+use image::Luma;
+use nalgebra::Point3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, RgbImage, Shelf};
+
+/// Nearest depth the renderer draws; triangles are clipped against this plane.
+const NEAR: f64 = 0.01;
+
+/// A depth-sensor noise model in the form structured-light sensors are usually described by:
+/// axial noise grows with the square of the distance, and pixels on depth edges often return
+/// nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseModel {
+    /// Standard deviation at zero distance, metres.
+    pub sigma_base: f64,
+    /// Growth of the standard deviation with squared distance beyond `sigma_reference`, 1/m.
+    pub sigma_quadratic: f64,
+    /// Distance at which the standard deviation is `sigma_base`, metres.
+    pub sigma_reference: f64,
+    /// Depth jump to a neighbour (metres) above which a pixel is an edge pixel.
+    pub edge_jump: f64,
+    /// Chance that an edge pixel returns nothing.
+    pub edge_dropout: f64,
+    pub seed: u64,
+}
+
+impl NoiseModel {
+    /// Constants of the Kinect-class model of Nguyen et al. (2012):
+    /// sigma(z) = 1.2 mm + 1.9 mm/m^2 * (z - 0.4 m)^2.
+    pub fn kinect(seed: u64) -> Self {
+        Self {
+            sigma_base: 0.0012,
+            sigma_quadratic: 0.0019,
+            sigma_reference: 0.4,
+            edge_jump: 0.01,
+            edge_dropout: 0.5,
+            seed,
+        }
+    }
+
+    pub fn sigma_at(&self, depth: f64) -> f64 {
+        let d = depth - self.sigma_reference;
+        self.sigma_base + self.sigma_quadratic * d * d
+    }
+
+    /// Adds noise in place; deterministic for the model's seed.
+    pub fn apply(&self, depth: &mut DepthImage) {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let (w, h) = depth.dimensions();
+        let clean = depth.clone();
+        let at = |x: i64, y: i64| -> f32 {
+            if x < 0 || y < 0 || x >= i64::from(w) || y >= i64::from(h) {
+                0.0
+            } else {
+                clean.get_pixel(x as u32, y as u32).0[0]
+            }
+        };
+        let unit = Normal::new(0.0, 1.0).expect("unit normal is valid");
+        for y in 0..h {
+            for x in 0..w {
+                let z = clean.get_pixel(x, y).0[0];
+                // Draw both numbers for every pixel so the noise field does not depend on content.
+                let drop_roll: f64 = rng.random();
+                let gauss: f64 = unit.sample(&mut rng);
+                if z <= 0.0 {
+                    continue;
+                }
+                let (xi, yi) = (i64::from(x), i64::from(y));
+                let edge = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .iter()
+                    .any(|(dx, dy)| (at(xi + dx, yi + dy) - z).abs() as f64 > self.edge_jump);
+                let out = if edge && drop_roll < self.edge_dropout {
+                    0.0
+                } else {
+                    (f64::from(z) + gauss * self.sigma_at(f64::from(z))).max(0.0) as f32
+                };
+                depth.put_pixel(x, y, Luma([out]));
+            }
+        }
+    }
+}
+
+/// The three images of one view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rendering {
+    pub depth: DepthImage,
+    pub masks: LabelImage,
+    pub rgb: RgbImage,
+}
+
+/// A planar quad with what the renderer needs to shade it.
+struct Quad {
+    corners: [Point3<f64>; 4],
+    id: ObjectId,
+    colour: [f64; 3],
+    /// Cull faces turned away from the camera (closed boxes); the shelf's walls are open.
+    cull: bool,
+}
+
+/// Renders boxes (with their ids) inside a shelf. The shelf's floor, back wall, side walls and top
+/// show in depth and colour with id 0.
+pub fn render(camera: &Camera, shelf: &Shelf, boxes: &[(ObjectId, OrientedBox)]) -> Rendering {
+    let mut target = Target::new(camera.width, camera.height);
+    for quad in shelf_quads(shelf).iter().chain(&box_quads(boxes)) {
+        draw_quad(&mut target, camera, quad);
+    }
+    target.finish()
+}
+
+/// Renders and then applies a noise model to the depth image.
+pub fn render_noisy(
+    camera: &Camera,
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    noise: Option<&NoiseModel>,
+) -> Rendering {
+    let mut r = render(camera, shelf, boxes);
+    if let Some(n) = noise {
+        n.apply(&mut r.depth);
+    }
+    r
+}
+
+/// A stable, well-spread colour for an object id (golden-angle hues).
+pub fn object_colour(id: ObjectId) -> [f64; 3] {
+    let hue = (f64::from(id) * 137.507_764).rem_euclid(360.0);
+    hsv_to_rgb(hue, 0.55, 0.95)
+}
+
+fn hsv_to_rgb(h: f64, s: f64, v: f64) -> [f64; 3] {
+    let c = v * s;
+    let x = c * (1.0 - ((h / 60.0).rem_euclid(2.0) - 1.0).abs());
+    let m = v - c;
+    let (r, g, b) = match (h / 60.0) as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    [r + m, g + m, b + m]
+}
+
+fn box_quads(boxes: &[(ObjectId, OrientedBox)]) -> Vec<Quad> {
+    // Corner index bits: 1 = +x, 2 = +y, 4 = +z (see OrientedBox::corners). Each face is listed
+    // so that (c1 - c0) x (c2 - c0) points out of the box.
+    const FACES: [[usize; 4]; 6] = [
+        [4, 6, 2, 0], // -x
+        [3, 7, 5, 1], // +x
+        [1, 5, 4, 0], // -y
+        [6, 7, 3, 2], // +y
+        [2, 3, 1, 0], // -z
+        [5, 7, 6, 4], // +z
+    ];
+    let mut quads = Vec::with_capacity(boxes.len() * 6);
+    for (id, b) in boxes {
+        let c = b.corners();
+        for face in FACES {
+            quads.push(Quad {
+                corners: face.map(|i| c[i]),
+                id: *id,
+                colour: object_colour(*id),
+                cull: true,
+            });
+        }
+    }
+    quads
+}
+
+fn shelf_quads(shelf: &Shelf) -> [Quad; 5] {
+    let (w, d, h) = (shelf.width, shelf.depth, shelf.height);
+    let p = Point3::new;
+    let grey = [0.62, 0.60, 0.56];
+    let wall = |corners| Quad {
+        corners,
+        id: 0,
+        colour: grey,
+        cull: false,
+    };
+    [
+        wall([p(0.0, 0.0, 0.0), p(w, 0.0, 0.0), p(w, d, 0.0), p(0.0, d, 0.0)]),
+        wall([p(0.0, d, 0.0), p(w, d, 0.0), p(w, d, h), p(0.0, d, h)]),
+        wall([p(0.0, 0.0, 0.0), p(0.0, d, 0.0), p(0.0, d, h), p(0.0, 0.0, h)]),
+        wall([p(w, 0.0, 0.0), p(w, d, 0.0), p(w, d, h), p(w, 0.0, h)]),
+        wall([p(0.0, 0.0, h), p(w, 0.0, h), p(w, d, h), p(0.0, d, h)]),
+    ]
+}
+
+struct Target {
+    width: u32,
+    height: u32,
+    depth: Vec<f32>,
+    ids: Vec<u16>,
+    rgb: Vec<[u8; 3]>,
+}
+
+impl Target {
+    fn new(width: u32, height: u32) -> Self {
+        let n = width as usize * height as usize;
+        Self {
+            width,
+            height,
+            depth: vec![f32::INFINITY; n],
+            ids: vec![0; n],
+            rgb: vec![[0, 0, 0]; n],
+        }
+    }
+
+    fn finish(self) -> Rendering {
+        let (w, h) = (self.width, self.height);
+        let depth = self
+            .depth
+            .into_iter()
+            .map(|d| if d.is_finite() { d } else { 0.0 })
+            .collect();
+        let rgb = self.rgb.into_iter().flatten().collect();
+        Rendering {
+            depth: DepthImage::from_raw(w, h, depth).expect("sized by construction"),
+            masks: LabelImage::from_raw(w, h, self.ids).expect("sized by construction"),
+            rgb: RgbImage::from_raw(w, h, rgb).expect("sized by construction"),
+        }
+    }
+}
+
+fn draw_quad(target: &mut Target, camera: &Camera, quad: &Quad) {
+    let cam: Vec<Point3<f64>> = quad.corners.iter().map(|c| camera.to_camera(c)).collect();
+    let normal = (cam[1] - cam[0]).cross(&(cam[2] - cam[0]));
+    let Some(normal) = normal.try_normalize(1e-15) else {
+        return;
+    };
+    // In the camera frame the eye sits at the origin.
+    let facing = normal.dot(&cam[0].coords);
+    if quad.cull && facing >= 0.0 {
+        return;
+    }
+    // Lambert shading against a head light, so faces turned away from the camera are darker.
+    let view = cam[0].coords.normalize();
+    let shade = 0.35 + 0.65 * normal.dot(&view).abs();
+    let colour = quad
+        .colour
+        .map(|c| (c * shade * 255.0).round().clamp(0.0, 255.0) as u8);
+    for tri in [[cam[0], cam[1], cam[2]], [cam[0], cam[2], cam[3]]] {
+        for clipped in clip_near(tri) {
+            draw_triangle(target, camera, &clipped, quad.id, colour);
+        }
+    }
+}
+
+/// Clips a camera-frame triangle against the near plane; gives zero, one or two triangles.
+fn clip_near(tri: [Point3<f64>; 3]) -> Vec<[Point3<f64>; 3]> {
+    let inside = |p: &Point3<f64>| p.z >= NEAR;
+    if tri.iter().all(inside) {
+        return vec![tri];
+    }
+    let mut poly: Vec<Point3<f64>> = Vec::with_capacity(4);
+    for i in 0..3 {
+        let (a, b) = (tri[i], tri[(i + 1) % 3]);
+        if inside(&a) {
+            poly.push(a);
+        }
+        if inside(&a) != inside(&b) {
+            let t = (NEAR - a.z) / (b.z - a.z);
+            poly.push(a + (b - a) * t);
+        }
+    }
+    (1..poly.len().saturating_sub(1))
+        .map(|i| [poly[0], poly[i], poly[i + 1]])
+        .collect()
+}
+
+fn draw_triangle(
+    target: &mut Target,
+    camera: &Camera,
+    tri: &[Point3<f64>; 3],
+    id: ObjectId,
+    colour: [u8; 3],
+) {
+    let mut screen = [(0.0, 0.0); 3];
+    for (s, p) in screen.iter_mut().zip(tri) {
+        match camera.project_camera(p) {
+            Some(uv) => *s = uv,
+            None => return,
+        }
+    }
+    let inv_z = tri.map(|p| 1.0 / p.z);
+    let [(x0, y0), (x1, y1), (x2, y2)] = screen;
+    let area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0);
+    if area.abs() < 1e-12 {
+        return;
+    }
+    let (w, h) = (f64::from(target.width), f64::from(target.height));
+    let min_x = x0.min(x1).min(x2).ceil().max(0.0);
+    let max_x = x0.max(x1).max(x2).floor().min(w - 1.0);
+    let min_y = y0.min(y1).min(y2).ceil().max(0.0);
+    let max_y = y0.max(y1).max(y2).floor().min(h - 1.0);
+    if min_x > max_x || min_y > max_y {
+        return;
+    }
+    let inv_area = 1.0 / area;
+    for py in (min_y as u32)..=(max_y as u32) {
+        let y = f64::from(py);
+        for px in (min_x as u32)..=(max_x as u32) {
+            let x = f64::from(px);
+            // Barycentric weights; a top-left rule is not needed since ties go to the nearer face.
+            let b0 = ((x1 - x) * (y2 - y) - (x2 - x) * (y1 - y)) * inv_area;
+            let b1 = ((x2 - x) * (y0 - y) - (x0 - x) * (y2 - y)) * inv_area;
+            let b2 = 1.0 - b0 - b1;
+            if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
+                continue;
+            }
+            // 1/z is affine in screen space, z itself is not.
+            let z = (1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2])) as f32;
+            let i = py as usize * target.width as usize + px as usize;
+            if z < target.depth[i] {
+                target.depth[i] = z;
+                target.ids[i] = id;
+                target.rgb[i] = colour;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{mask_areas, mask_boxes};
+    use nalgebra::Vector3;
+
+    fn cube_at(x: f64, y: f64, z: f64, s: f64) -> OrientedBox {
+        OrientedBox::axis_aligned(Point3::new(x, y, z), Vector3::new(s, s, s))
+    }
+
+    #[test]
+    fn a_box_in_front_shows_its_front_face_depth() {
+        let shelf = Shelf::default();
+        let cam = Camera::default_for(&shelf, 640, 480);
+        let b = cube_at(0.165, 0.1, 0.165, 0.1);
+        let r = render(&cam, &shelf, &[(7, b)]);
+        // The image centre looks at the front face, which lies 0.05 m before the box centre.
+        let centre = r.depth.get_pixel(320, 240).0[0];
+        let expected = (0.1 - 0.05 + 0.40) as f32;
+        assert!((centre - expected).abs() < 1e-5, "{centre} vs {expected}");
+        assert_eq!(r.masks.get_pixel(320, 240).0[0], 7);
+        // The front face projects to a square of side f * 0.1 / 0.45 pixels.
+        let bb = mask_boxes(&r.masks)[&7];
+        let side = cam.intrinsics.fx * 0.1 / 0.45;
+        assert!((f64::from(bb.width) - side).abs() <= 2.0, "{bb:?} vs {side}");
+        // The back wall is seen around the box, at the shelf's depth.
+        let wall = r.depth.get_pixel(320, 150).0[0];
+        assert!((wall - 0.68).abs() < 1e-4, "{wall}");
+        assert_eq!(r.masks.get_pixel(320, 150).0[0], 0);
+    }
+
+    #[test]
+    fn nearer_boxes_hide_farther_ones() {
+        let shelf = Shelf::default();
+        let cam = Camera::default_for(&shelf, 320, 240);
+        let front = cube_at(0.165, 0.06, 0.165, 0.1);
+        let back = cube_at(0.165, 0.2, 0.165, 0.05);
+        let r = render(&cam, &shelf, &[(2, back), (1, front)]);
+        let areas = mask_areas(&r.masks);
+        assert!(areas.contains_key(&1));
+        assert!(!areas.contains_key(&2), "a smaller box right behind is hidden");
+    }
+
+    #[test]
+    fn noise_is_deterministic_and_bounded() {
+        let shelf = Shelf::default();
+        let cam = Camera::default_for(&shelf, 160, 120);
+        let b = cube_at(0.165, 0.1, 0.165, 0.1);
+        let clean = render(&cam, &shelf, &[(1, b)]);
+        let model = NoiseModel::kinect(3);
+        let a = render_noisy(&cam, &shelf, &[(1, b)], Some(&model));
+        let again = render_noisy(&cam, &shelf, &[(1, b)], Some(&model));
+        assert_eq!(a.depth, again.depth);
+        let mut dropped = 0;
+        let mut total_err = 0.0;
+        let mut n = 0;
+        for (c, d) in clean.depth.pixels().zip(a.depth.pixels()) {
+            if c.0[0] > 0.0 && d.0[0] == 0.0 {
+                dropped += 1;
+            } else if c.0[0] > 0.0 {
+                total_err += f64::from((d.0[0] - c.0[0]).abs());
+                n += 1;
+            }
+        }
+        assert!(dropped > 0, "edge pixels drop out");
+        let mean_abs = total_err / f64::from(n);
+        // Mean absolute error of a Gaussian is sigma * 0.8; sigma is 1.2 to 1.3 mm here.
+        assert!(mean_abs > 0.0007 && mean_abs < 0.0013, "{mean_abs}");
+    }
+
+    #[test]
+    fn clipping_keeps_the_part_in_front() {
+        let tri = [
+            Point3::new(0.0, 0.0, -1.0),
+            Point3::new(1.0, 0.0, 1.0),
+            Point3::new(-1.0, 0.0, 1.0),
+        ];
+        let out = clip_near(tri);
+        assert_eq!(out.len(), 2);
+        assert!(out.iter().flatten().all(|p| p.z >= NEAR - 1e-12));
+    }
+}

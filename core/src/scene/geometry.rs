@@ -1,0 +1,113 @@
+//! Oriented boxes and the one Euler convention Cairn speaks in files.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+/// A rectangular object: centre and full size in metres, orientation in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientedBox {
+    pub center: Point3<f64>,
+    /// Full extents along the box's own x, y, z axes.
+    pub size: Vector3<f64>,
+    pub rotation: UnitQuaternion<f64>,
+}
+
+impl OrientedBox {
+    pub fn new(center: Point3<f64>, size: Vector3<f64>, rotation: UnitQuaternion<f64>) -> Self {
+        Self {
+            center,
+            size,
+            rotation,
+        }
+    }
+
+    pub fn axis_aligned(center: Point3<f64>, size: Vector3<f64>) -> Self {
+        Self::new(center, size, UnitQuaternion::identity())
+    }
+
+    pub fn half_extents(&self) -> Vector3<f64> {
+        self.size * 0.5
+    }
+
+    /// Box-to-world transform.
+    pub fn pose(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::from(self.center.coords), self.rotation)
+    }
+
+    /// The eight corners in the world frame.
+    pub fn corners(&self) -> [Point3<f64>; 8] {
+        let h = self.half_extents();
+        let pose = self.pose();
+        let mut out = [Point3::origin(); 8];
+        for (i, corner) in out.iter_mut().enumerate() {
+            let sx = if i & 1 == 0 { -1.0 } else { 1.0 };
+            let sy = if i & 2 == 0 { -1.0 } else { 1.0 };
+            let sz = if i & 4 == 0 { -1.0 } else { 1.0 };
+            *corner = pose * Point3::new(sx * h.x, sy * h.y, sz * h.z);
+        }
+        out
+    }
+
+    /// World-frame axis-aligned bounds: (min, max).
+    pub fn aabb(&self) -> (Point3<f64>, Point3<f64>) {
+        let corners = self.corners();
+        let mut lo = corners[0];
+        let mut hi = corners[0];
+        for c in &corners[1..] {
+            lo = lo.inf(c);
+            hi = hi.sup(c);
+        }
+        (lo, hi)
+    }
+
+    pub fn volume(&self) -> f64 {
+        self.size.x * self.size.y * self.size.z
+    }
+}
+
+/// Rotation from XYZ Euler angles in degrees: about world x first, then world y, then world z
+/// (R = Rz * Ry * Rx). The convention of BOXES.json, scene.json and `cairn inspect`.
+pub fn rotation_from_euler_xyz_degrees(angles: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(
+        angles[0].to_radians(),
+        angles[1].to_radians(),
+        angles[2].to_radians(),
+    )
+}
+
+/// The inverse of [`rotation_from_euler_xyz_degrees`], with y in [-90, 90].
+pub fn euler_xyz_degrees(rotation: &UnitQuaternion<f64>) -> [f64; 3] {
+    let (x, y, z) = rotation.euler_angles();
+    [x.to_degrees(), y.to_degrees(), z.to_degrees()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn euler_convention_rotates_about_x_then_z() {
+        // 90 degrees about x takes +y to +z; then 90 about z takes +z to +z and +x to +y.
+        let r = rotation_from_euler_xyz_degrees([90.0, 0.0, 90.0]);
+        let y = r * Vector3::y();
+        assert!((y - Vector3::z()).norm() < 1e-12, "{y}");
+        let x = r * Vector3::x();
+        assert!((x - Vector3::y()).norm() < 1e-12, "{x}");
+        let back = euler_xyz_degrees(&r);
+        for (a, b) in back.iter().zip([90.0, 0.0, 90.0]) {
+            assert!((a - b).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn aabb_of_rotated_box_grows() {
+        let b = OrientedBox::new(
+            Point3::new(0.0, 0.0, 0.0),
+            Vector3::new(0.1, 0.1, 0.1),
+            rotation_from_euler_xyz_degrees([0.0, 0.0, 45.0]),
+        );
+        let (lo, hi) = b.aabb();
+        let diag = 0.1 * std::f64::consts::SQRT_2;
+        assert!((hi.x - lo.x - diag).abs() < 1e-12);
+        assert!((hi.z - lo.z - 0.1).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,433 @@
+//! The physics twin: the scene's boxes in a rapier world with the shelf (floor, back wall, side
+//! walls, top) as fixed colliders, open at the front.
+//!
+//! This is the one place where Cairn's f64 nalgebra geometry meets rapier's f32 (same nalgebra,
+//! other scalar): [`to_rapier`] and [`from_rapier`] are the only conversions.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+
+use crate::scene::{ObjectId, OrientedBox, Shelf};
+
+/// Simulation parameters. Friction, restitution and density follow papers 000 (III-A-2) and 001
+/// (2.2.2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimParams {
+    /// Coulomb friction coefficient. The papers give static 0.9 and dynamic 0.8; rapier's solver
+    /// has a single coefficient, and we use the static one because whether a pile starts to slide
+    /// is what decides a collapse.
+    pub friction: f32,
+    pub restitution: f32,
+    /// kg/m^3. The papers' 1.0 is kept as the default: under gravity alone motion does not depend
+    /// on mass, only on mass ratios, which a uniform density keeps.
+    pub density: f32,
+    /// Seconds per step.
+    pub dt: f32,
+    /// Upper bound on simulated time when settling, seconds.
+    pub max_settle_time: f32,
+    /// Below these speeds (m/s, rad/s) an object counts as still.
+    pub rest_linear_speed: f32,
+    pub rest_angular_speed: f32,
+    /// How long every object must stay still for the world to count as at rest, seconds.
+    pub rest_duration: f32,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            friction: 0.9,
+            restitution: 0.1,
+            density: 1.0,
+            dt: 1.0 / 100.0,
+            max_settle_time: 6.0,
+            rest_linear_speed: 0.002,
+            rest_angular_speed: 0.03,
+            rest_duration: 0.2,
+        }
+    }
+}
+
+impl SimParams {
+    fn max_settle_steps(&self) -> usize {
+        (self.max_settle_time / self.dt).ceil() as usize
+    }
+
+    fn rest_steps(&self) -> usize {
+        (self.rest_duration / self.dt).ceil().max(1.0) as usize
+    }
+}
+
+/// Typical object size, metres.
+const LENGTH_UNIT: f32 = 0.1;
+/// Thickness of the shelf's fixed walls, metres; thick enough that nothing tunnels through.
+const WALL: f32 = 0.1;
+/// A catch floor under the shelf, so that an object pushed off the front comes to rest.
+const GROUND_BELOW_SHELF: f32 = 0.25;
+
+/// How a settle ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settle {
+    pub steps: usize,
+    /// Whether everything came to rest before the step bound.
+    pub at_rest: bool,
+}
+
+pub struct PhysicsTwin {
+    params: SimParams,
+    gravity: Vector<Real>,
+    integration: IntegrationParameters,
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    ccd: CCDSolver,
+    objects: BTreeMap<ObjectId, (RigidBodyHandle, Vector3<f64>)>,
+    steps: usize,
+}
+
+impl PhysicsTwin {
+    /// A world with the shelf and the given boxes, inserted in id order so that the same input
+    /// always gives the same simulation.
+    pub fn new(shelf: &Shelf, boxes: &[(ObjectId, OrientedBox)], params: &SimParams) -> Self {
+        let mut integration = IntegrationParameters::default();
+        integration.dt = params.dt;
+        // Rapier scales its tolerances (allowed penetration, prediction distance, sleep speeds)
+        // by a typical object size; the default of 1 m lets 10 cm boxes sink a millimetre.
+        integration.length_unit = LENGTH_UNIT;
+        let mut twin = Self {
+            params: params.clone(),
+            gravity: vector![0.0, 0.0, -9.81],
+            integration,
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            ccd: CCDSolver::new(),
+            objects: BTreeMap::new(),
+            steps: 0,
+        };
+        twin.add_shelf(shelf);
+        let mut sorted: Vec<_> = boxes.to_vec();
+        sorted.sort_by_key(|(id, _)| *id);
+        for (id, b) in &sorted {
+            twin.add_box(*id, b);
+        }
+        twin
+    }
+
+    fn add_shelf(&mut self, shelf: &Shelf) {
+        let (w, d, h) = (shelf.width as f32, shelf.depth as f32, shelf.height as f32);
+        let t = WALL;
+        // (half extents, centre) of each fixed slab; the interior is [0, w] x [0, d] x [0, h].
+        let slabs = [
+            // floor, reaching under the side walls and the back wall
+            (
+                vector![w / 2.0 + t, d / 2.0 + t / 2.0, t / 2.0],
+                vector![w / 2.0, d / 2.0 + t / 2.0, -t / 2.0],
+            ),
+            // back wall
+            (
+                vector![w / 2.0 + t, t / 2.0, h / 2.0],
+                vector![w / 2.0, d + t / 2.0, h / 2.0],
+            ),
+            // left and right walls
+            (
+                vector![t / 2.0, d / 2.0, h / 2.0],
+                vector![-t / 2.0, d / 2.0, h / 2.0],
+            ),
+            (
+                vector![t / 2.0, d / 2.0, h / 2.0],
+                vector![w + t / 2.0, d / 2.0, h / 2.0],
+            ),
+            // the shelf's top
+            (
+                vector![w / 2.0 + t, d / 2.0 + t / 2.0, t / 2.0],
+                vector![w / 2.0, d / 2.0 + t / 2.0, h + t / 2.0],
+            ),
+            // the room's floor under the shelf
+            (
+                vector![5.0, 5.0, t / 2.0],
+                vector![w / 2.0, d / 2.0, -GROUND_BELOW_SHELF - t / 2.0],
+            ),
+        ];
+        for (half, centre) in slabs {
+            let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
+                .translation(centre)
+                .friction(self.params.friction)
+                .restitution(self.params.restitution)
+                .build();
+            self.colliders.insert(collider);
+        }
+    }
+
+    /// Adds a dynamic box, or replaces the one with the same id.
+    pub fn add_box(&mut self, id: ObjectId, b: &OrientedBox) {
+        self.remove(id);
+        let body = RigidBodyBuilder::dynamic().pose(to_rapier(&b.pose())).build();
+        let handle = self.bodies.insert(body);
+        let h = b.half_extents().cast::<f32>();
+        let collider = ColliderBuilder::cuboid(h.x, h.y, h.z)
+            .friction(self.params.friction)
+            .restitution(self.params.restitution)
+            .density(self.params.density)
+            .build();
+        self.colliders
+            .insert_with_parent(collider, handle, &mut self.bodies);
+        self.objects.insert(id, (handle, b.size));
+    }
+
+    /// Takes an object out of the world; false when there was none with that id.
+    pub fn remove(&mut self, id: ObjectId) -> bool {
+        let Some((handle, _)) = self.objects.remove(&id) else {
+            return false;
+        };
+        self.bodies.remove(
+            handle,
+            &mut self.islands,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            true,
+        );
+        // Objects resting on the removed one may be asleep; they must feel its absence.
+        for (h, _) in self.objects.values() {
+            self.bodies[*h].wake_up(true);
+        }
+        true
+    }
+
+    pub fn step(&mut self) {
+        self.pipeline.step(
+            &self.gravity,
+            &self.integration,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        self.steps += 1;
+    }
+
+    /// Steps for a simulated duration.
+    pub fn run_for(&mut self, seconds: f32) {
+        let n = (seconds / self.params.dt).round() as usize;
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Steps until every object has been still for `rest_duration`, or the step bound is hit.
+    pub fn settle(&mut self) -> Settle {
+        let max = self.params.max_settle_steps();
+        let need = self.params.rest_steps();
+        let mut still_for = 0;
+        for n in 1..=max {
+            self.step();
+            if self.is_still() {
+                still_for += 1;
+                if still_for >= need {
+                    return Settle {
+                        steps: n,
+                        at_rest: true,
+                    };
+                }
+            } else {
+                still_for = 0;
+            }
+        }
+        Settle {
+            steps: max,
+            at_rest: false,
+        }
+    }
+
+    fn is_still(&self) -> bool {
+        self.objects.values().all(|(h, _)| {
+            let b = &self.bodies[*h];
+            b.is_sleeping()
+                || (b.linvel().norm() < self.params.rest_linear_speed
+                    && b.angvel().norm() < self.params.rest_angular_speed)
+        })
+    }
+
+    /// Total steps taken since the world was made.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    pub fn contains(&self, id: ObjectId) -> bool {
+        self.objects.contains_key(&id)
+    }
+
+    /// Current pose of one object.
+    pub fn box_of(&self, id: ObjectId) -> Option<OrientedBox> {
+        self.objects.get(&id).map(|(h, size)| {
+            let pose = from_rapier(self.bodies[*h].position());
+            OrientedBox::new(Point3::from(pose.translation.vector), *size, pose.rotation)
+        })
+    }
+
+    /// Current poses of all objects, in id order.
+    pub fn boxes(&self) -> Vec<(ObjectId, OrientedBox)> {
+        self.objects
+            .keys()
+            .filter_map(|id| self.box_of(*id).map(|b| (*id, b)))
+            .collect()
+    }
+}
+
+/// How far one object moved between two states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Motion {
+    pub id: ObjectId,
+    /// Displacement of the box centre, metres.
+    pub displacement: f64,
+    /// Rotation angle between the two orientations, radians.
+    pub rotation: f64,
+}
+
+/// Motions of the objects present in both `before` and `after`.
+pub fn motions(before: &[(ObjectId, OrientedBox)], after: &[(ObjectId, OrientedBox)]) -> Vec<Motion> {
+    let after: BTreeMap<_, _> = after.iter().copied().collect();
+    before
+        .iter()
+        .filter_map(|(id, b0)| {
+            after.get(id).map(|b1| Motion {
+                id: *id,
+                displacement: (b1.center - b0.center).norm(),
+                rotation: b0.rotation.angle_to(&b1.rotation),
+            })
+        })
+        .collect()
+}
+
+/// What happened when one object was pulled out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Removal {
+    pub target: ObjectId,
+    /// Every other object's motion once the rest settled, in id order.
+    pub motions: Vec<Motion>,
+    pub settle: Settle,
+    /// Poses after settling, without the target.
+    pub after: Vec<(ObjectId, OrientedBox)>,
+}
+
+/// Removes `target` from a (settled) arrangement and lets the rest settle.
+pub fn simulate_removal(
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    target: ObjectId,
+    params: &SimParams,
+) -> Removal {
+    let mut twin = PhysicsTwin::new(shelf, boxes, params);
+    twin.remove(target);
+    let settle = twin.settle();
+    let after = twin.boxes();
+    let before: Vec<_> = boxes.iter().copied().filter(|(id, _)| *id != target).collect();
+    Removal {
+        target,
+        motions: motions(&before, &after),
+        settle,
+        after,
+    }
+}
+
+fn to_rapier(pose: &Isometry3<f64>) -> Isometry<Real> {
+    pose.cast::<f32>()
+}
+
+fn from_rapier(pose: &Isometry<Real>) -> Isometry3<f64> {
+    let p = pose.cast::<f64>();
+    // Renormalise: an f32 quaternion widened to f64 is unit only to f32 precision.
+    Isometry3::from_parts(
+        Translation3::from(p.translation.vector),
+        UnitQuaternion::new_normalize(p.rotation.into_inner()),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn column(n: usize) -> Vec<(ObjectId, OrientedBox)> {
+        (0..n)
+            .map(|i| {
+                let z = 0.03 + 0.06 * i as f64;
+                (
+                    i as ObjectId + 1,
+                    OrientedBox::axis_aligned(
+                        Point3::new(0.165, 0.1, z),
+                        Vector3::new(0.1, 0.08, 0.06),
+                    ),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_settled_column_stays_put() {
+        let shelf = Shelf::default();
+        let params = SimParams::default();
+        let mut twin = PhysicsTwin::new(&shelf, &column(3), &params);
+        assert!(twin.settle().at_rest);
+        let settled = twin.boxes();
+        let mut again = PhysicsTwin::new(&shelf, &settled, &params);
+        again.run_for(2.0);
+        for m in motions(&settled, &again.boxes()) {
+            assert!(m.displacement < 0.001, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn pulling_the_bottom_drops_the_rest() {
+        let shelf = Shelf::default();
+        let params = SimParams::default();
+        let mut twin = PhysicsTwin::new(&shelf, &column(3), &params);
+        twin.settle();
+        let settled = twin.boxes();
+        let r = simulate_removal(&shelf, &settled, 1, &params);
+        assert!(r.settle.at_rest);
+        assert_eq!(r.motions.len(), 2);
+        for m in &r.motions {
+            assert!((m.displacement - 0.06).abs() < 0.005, "{m:?}");
+        }
+        let top = simulate_removal(&shelf, &settled, 3, &params);
+        assert!(top.motions.iter().all(|m| m.displacement < 0.001));
+    }
+
+    #[test]
+    fn same_input_same_result() {
+        let shelf = Shelf::default();
+        let params = SimParams::default();
+        let tilted: Vec<_> = column(4)
+            .into_iter()
+            .map(|(id, mut b)| {
+                b.rotation = UnitQuaternion::from_euler_angles(0.0, 0.2 * f64::from(id), 0.1);
+                b.center.z += 0.02 * f64::from(id);
+                (id, b)
+            })
+            .collect();
+        let run = || {
+            let mut t = PhysicsTwin::new(&shelf, &tilted, &params);
+            t.settle();
+            t.boxes()
+        };
+        assert_eq!(run(), run());
+    }
+}

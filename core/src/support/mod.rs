@@ -1,0 +1,5 @@
+//! Support relations: who holds up whom.
+
+pub mod truth;
+
+pub use truth::{GroundTruthParams, ground_truth};

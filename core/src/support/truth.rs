@@ -1,0 +1,109 @@
+//! Ground-truth support relations by removal simulation.
+//!
+//! SUPP(X, Y) holds when pulling X out of the settled scene makes Y's centre move more than
+//! `displacement_threshold` (5 mm, paper 000 III-A-2) once the rest settles, *and* X and Y touch
+//! in the initial scene (their boxes are closer than `contact_tolerance`). The contact condition
+//! keeps only direct support: in a column of three, pulling the bottom box moves the top one too,
+//! but only the middle box holds the top one up.
+
+use nalgebra::Vector3;
+use parry3d::query;
+use parry3d::shape::Cuboid;
+use rayon::prelude::*;
+
+use crate::scene::{ObjectId, OrientedBox, Provenance, Shelf, SupportRelation};
+use crate::sim::{SimParams, simulate_removal};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundTruthParams {
+    /// Centre displacement above which an object counts as moved, metres.
+    pub displacement_threshold: f64,
+    /// Largest gap between two boxes that still counts as touching, metres. Settled resting
+    /// contacts sit within a fraction of a millimetre; 2 mm absorbs the solver's slop without
+    /// letting a neighbour across a visible gap count.
+    pub contact_tolerance: f64,
+    pub sim: SimParams,
+}
+
+impl Default for GroundTruthParams {
+    fn default() -> Self {
+        Self {
+            displacement_threshold: 0.005,
+            contact_tolerance: 0.002,
+            sim: SimParams::default(),
+        }
+    }
+}
+
+/// Whether two boxes are within `tolerance` metres of each other (or overlap).
+pub fn touching(a: &OrientedBox, b: &OrientedBox, tolerance: f64) -> bool {
+    let shape = |o: &OrientedBox| {
+        let h: Vector3<f32> = o.half_extents().cast();
+        Cuboid::new(h)
+    };
+    // Cuboid-cuboid distance is always supported; a failure would be a parry bug, and treating
+    // it as "not touching" errs on the side of fewer relations.
+    query::distance(
+        &o_pose(a),
+        &shape(a),
+        &o_pose(b),
+        &shape(b),
+    )
+    .is_ok_and(|d| f64::from(d) <= tolerance)
+}
+
+fn o_pose(b: &OrientedBox) -> nalgebra::Isometry3<f32> {
+    b.pose().cast()
+}
+
+/// The ground-truth relations of a settled arrangement, sorted by (supporter, supported). One
+/// removal simulation per object, run in parallel; the result does not depend on thread count.
+pub fn ground_truth(
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    params: &GroundTruthParams,
+) -> Vec<SupportRelation> {
+    let per_target: Vec<Vec<SupportRelation>> = boxes
+        .par_iter()
+        .map(|(target, target_box)| {
+            let removal = simulate_removal(shelf, boxes, *target, &params.sim);
+            removal
+                .motions
+                .iter()
+                .filter(|m| m.displacement > params.displacement_threshold)
+                .filter(|m| {
+                    boxes.iter().any(|(id, b)| {
+                        *id == m.id && touching(target_box, b, params.contact_tolerance)
+                    })
+                })
+                .map(|m| SupportRelation {
+                    supporter: *target,
+                    supported: m.id,
+                    provenance: Provenance::Physics {
+                        displacement_threshold: params.displacement_threshold,
+                        contact_tolerance: params.contact_tolerance,
+                    },
+                })
+                .collect()
+        })
+        .collect();
+    let mut all: Vec<SupportRelation> = per_target.into_iter().flatten().collect();
+    all.sort_by_key(|r| (r.supporter, r.supported));
+    all
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point3;
+
+    #[test]
+    fn touching_uses_the_gap_between_faces() {
+        let a = OrientedBox::axis_aligned(Point3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.1, 0.1));
+        let mut b = a;
+        b.center.x = 0.1015;
+        assert!(touching(&a, &b, 0.002));
+        b.center.x = 0.104;
+        assert!(!touching(&a, &b, 0.002));
+    }
+}
