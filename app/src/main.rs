@@ -1,1 +1,59 @@
-fn main(){}
+//! `cairn`: the command line (and, later, the workbench). Scripts and CI rely on its command names
+//! and JSON fields, so they change only by addition; this binary is the only place that turns
+//! core errors into exit codes and one-line messages.
+
+mod inspect;
+mod progress;
+mod scenes;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cairn", version, about = "See and correct a robot's extraction plan before it runs")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Build a scene from a BOXES.json list: settle, render, compute ground truth.
+    Build(scenes::BuildArgs),
+    /// Generate a random scene in one of the papers' arrangements.
+    Generate(scenes::GenerateArgs),
+    /// Show a scene's objects and ground-truth support relations.
+    Inspect {
+        /// Scene folder.
+        scene: PathBuf,
+        /// Print one JSON document instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("CAIRN_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .init();
+    let result = match cli.command {
+        Command::Build(args) => scenes::build(&args),
+        Command::Generate(args) => scenes::generate(&args),
+        Command::Inspect { scene, json } => inspect::run(&scene, json),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, the whole chain of causes: scripts grep it, people read it.
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

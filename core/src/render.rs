@@ -12,6 +12,8 @@ use rand_distr::{Distribution, Normal};
 
 use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, RgbImage, Shelf};
 
+/// Barycentric tolerance for pixels on a triangle's edge.
+const EDGE_SLACK: f64 = 1e-9;
 /// Nearest depth the renderer draws; triangles are clipped against this plane.
 const NEAR: f64 = 0.01;
 
@@ -311,11 +313,12 @@ fn draw_triangle(
         let y = f64::from(py);
         for px in (min_x as u32)..=(max_x as u32) {
             let x = f64::from(px);
-            // Barycentric weights; a top-left rule is not needed since ties go to the nearer face.
+            // Barycentric weights. The small slack closes cracks along the diagonal shared by a
+            // quad's two triangles; where both cover a pixel the z-test picks one.
             let b0 = ((x1 - x) * (y2 - y) - (x2 - x) * (y1 - y)) * inv_area;
             let b1 = ((x2 - x) * (y0 - y) - (x0 - x) * (y2 - y)) * inv_area;
             let b2 = 1.0 - b0 - b1;
-            if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
+            if b0 < -EDGE_SLACK || b1 < -EDGE_SLACK || b2 < -EDGE_SLACK {
                 continue;
             }
             // 1/z is affine in screen space, z itself is not.

@@ -1,1 +1,46 @@
+//! End-to-end tests: run the built `cairn` binary as a user or CI script would.
 
+mod scenes;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+pub fn cairn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .args(args)
+        .output()
+        .expect("cairn runs")
+}
+
+/// Runs cairn, asserts success, returns stdout.
+pub fn cairn_ok(args: &[&str]) -> String {
+    let out = cairn(args);
+    assert!(
+        out.status.success(),
+        "cairn {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 output")
+}
+
+/// Runs cairn, asserts failure with a one-line `error:` message, returns it.
+pub fn cairn_err(args: &[&str]) -> String {
+    let out = cairn(args);
+    assert!(!out.status.success(), "cairn {args:?} should fail");
+    let stderr = String::from_utf8(out.stderr).expect("utf-8 output");
+    let line = stderr.trim_end();
+    assert!(line.starts_with("error: "), "{line}");
+    assert!(!line.contains('\n'), "one line: {line}");
+    assert!(!line.contains("panicked"), "{line}");
+    line.to_string()
+}
+
+pub fn inspect(dir: &Path) -> serde_json::Value {
+    let text = cairn_ok(&["inspect", dir.to_str().unwrap(), "--json"]);
+    serde_json::from_str(&text).expect("inspect --json prints JSON")
+}
+
+/// The workspace root, where `scenes/` lives.
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
+}

@@ -345,8 +345,21 @@ pub fn load(dir: &Path) -> Result<Scene, SceneError> {
 
 fn parse_scene_json(path: &Path) -> Result<SceneJson, Problem> {
     let bytes = std::fs::read(path).map_err(|e| problem(path, "", read_error_message(&e)))?;
-    let value: Value = serde_json::from_slice(&bytes)
-        .map_err(|e| problem(path, "", format!("not valid JSON: {e}")))?;
+    let value: Value = match serde_json::from_slice(&bytes) {
+        Ok(v) => v,
+        // Not even a JSON value (syntax, or a number out of range such as 1e999): parse again
+        // against the schema to find the field at fault.
+        Err(e) => {
+            let mut de = serde_json::Deserializer::from_slice(&bytes);
+            let field = match serde_path_to_error::deserialize::<_, SceneJson>(&mut de) {
+                Err(e) => e.path().to_string(),
+                Ok(_) => String::new(),
+            };
+            let field = if field == "." { String::new() } else { field };
+            let what = if field.is_empty() { "not valid JSON: " } else { "" };
+            return Err(problem(path, field, format!("{what}{e}")));
+        }
+    };
     match value.get("format").and_then(Value::as_str) {
         Some(FORMAT_NAME) => {}
         Some(other) => {
@@ -784,5 +797,338 @@ fn scene_to_json(scene: &Scene) -> SceneJson {
             })
             .collect(),
         metadata: scene.metadata.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::PixelBox;
+    use image::Luma;
+    use proptest::prelude::*;
+
+    /// A 32x24 scene with two objects and one relation.
+    fn small_scene() -> Scene {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 32, 24);
+        let mut masks = LabelImage::new(32, 24);
+        let mut depth = DepthImage::from_pixel(32, 24, Luma([0.68]));
+        for y in 4..10 {
+            for x in 4..12 {
+                masks.put_pixel(x, y, Luma([1]));
+                depth.put_pixel(x, y, Luma([0.45]));
+            }
+        }
+        for y in 12..20 {
+            for x in 10..20 {
+                masks.put_pixel(x, y, Luma([2]));
+                depth.put_pixel(x, y, Luma([0.5]));
+            }
+        }
+        let bboxes = mask_boxes(&masks);
+        let b = |z| {
+            OrientedBox::new(
+                Point3::new(0.1234567, 0.1, z),
+                Vector3::new(0.1, 0.08, 0.06),
+                rotation_from_euler_xyz_degrees([1.5, -20.25, 33.0]),
+            )
+        };
+        Scene {
+            camera,
+            shelf,
+            depth,
+            masks,
+            rgb: Some(RgbImage::from_pixel(32, 24, image::Rgb([10, 20, 30]))),
+            objects: vec![
+                Object {
+                    id: 1,
+                    label: "top".into(),
+                    bbox: bboxes[&1],
+                    box3d: Some(b(0.09)),
+                },
+                Object {
+                    id: 2,
+                    label: "bottom".into(),
+                    bbox: bboxes[&2],
+                    box3d: None,
+                },
+            ],
+            support: vec![
+                SupportRelation {
+                    supporter: 2,
+                    supported: 1,
+                    provenance: Provenance::Physics {
+                        displacement_threshold: 0.005,
+                        contact_tolerance: 0.002,
+                    },
+                },
+                SupportRelation {
+                    supporter: 1,
+                    supported: 2,
+                    provenance: Provenance::Annotated {
+                        by: "ana".into(),
+                        at: "2026-12-01T10:00:00Z".parse().unwrap(),
+                    },
+                },
+            ],
+            metadata: [("arrangement".to_string(), Value::from("stacked"))].into(),
+        }
+    }
+
+    fn saved() -> (tempfile::TempDir, Scene) {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = small_scene();
+        save(&scene, dir.path()).unwrap();
+        (dir, scene)
+    }
+
+    fn edit_json(dir: &Path, f: impl FnOnce(&mut Value)) {
+        let path = dir.join(SCENE_FILE);
+        let mut v: Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        f(&mut v);
+        std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    }
+
+    /// The problems of loading `dir`, each as "file-name: field: message".
+    fn problems_of(dir: &Path) -> Vec<String> {
+        let err = load(dir).expect_err("scene should not load");
+        let text = err.to_string();
+        assert!(!text.contains('\n'), "one line: {text}");
+        err.problems()
+            .iter()
+            .map(|p| {
+                let name = p.file.file_name().unwrap().to_string_lossy();
+                if p.field.is_empty() {
+                    format!("{name}: {}", p.message)
+                } else {
+                    format!("{name}: {}: {}", p.field, p.message)
+                }
+            })
+            .collect()
+    }
+
+    fn assert_problem(problems: &[String], needle: &str) {
+        assert!(
+            problems.iter().any(|p| p.contains(needle)),
+            "no problem mentions {needle:?}: {problems:#?}"
+        );
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let (dir, original) = saved();
+        let loaded = load(dir.path()).unwrap();
+        assert_eq!(loaded.masks, original.masks);
+        assert_eq!(loaded.rgb, original.rgb);
+        assert_eq!(loaded.support, original.support);
+        assert_eq!(loaded.objects.len(), 2);
+        let b0 = original.objects[0].box3d.unwrap();
+        let b1 = loaded.objects[0].box3d.unwrap();
+        assert!((b0.center - b1.center).norm() < 1e-6);
+        assert!(b0.rotation.angle_to(&b1.rotation) < 1e-7);
+
+        // Saving what was loaded gives the same bytes, and loading that gives the same scene.
+        let again = tempfile::tempdir().unwrap();
+        save(&loaded, again.path()).unwrap();
+        for name in [SCENE_FILE, DEPTH_FILE, MASKS_FILE, RGB_FILE] {
+            assert_eq!(
+                std::fs::read(dir.path().join(name)).unwrap(),
+                std::fs::read(again.path().join(name)).unwrap(),
+                "{name}"
+            );
+        }
+        assert_eq!(load(again.path()).unwrap(), loaded);
+    }
+
+    #[test]
+    fn missing_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(problems_of(dir.path()), vec!["scene.json: missing"]);
+        let (dir, _) = saved();
+        std::fs::remove_file(dir.path().join(DEPTH_FILE)).unwrap();
+        std::fs::remove_file(dir.path().join(RGB_FILE)).unwrap();
+        let p = problems_of(dir.path());
+        assert_problem(&p, "depth.png: missing");
+        assert_problem(&p, "rgb.png: missing");
+    }
+
+    #[test]
+    fn unreadable_png_is_named() {
+        let (dir, _) = saved();
+        std::fs::write(dir.path().join(MASKS_FILE), b"\x89PNG\r\n\x1a\nnot really").unwrap();
+        assert_problem(&problems_of(dir.path()), "masks.png: not a readable PNG");
+    }
+
+    #[test]
+    fn eight_bit_depth_is_rejected() {
+        let (dir, _) = saved();
+        image::GrayImage::new(32, 24)
+            .save(dir.path().join(DEPTH_FILE))
+            .unwrap();
+        assert_problem(&problems_of(dir.path()), "depth.png: pixels: must be a 16-bit");
+    }
+
+    #[test]
+    fn image_sizes_must_agree() {
+        let (dir, _) = saved();
+        DynamicImage::ImageLuma16(LabelImage::new(16, 12))
+            .save(dir.path().join(MASKS_FILE))
+            .unwrap();
+        assert_problem(
+            &problems_of(dir.path()),
+            "masks.png: size: is 16x12 but scene.json camera says 32x24",
+        );
+    }
+
+    #[test]
+    fn mask_ids_need_objects_and_objects_need_pixels() {
+        let (dir, scene) = saved();
+        let mut masks = scene.masks.clone();
+        masks.put_pixel(0, 0, Luma([9]));
+        DynamicImage::ImageLuma16(masks)
+            .save(dir.path().join(MASKS_FILE))
+            .unwrap();
+        edit_json(dir.path(), |v| {
+            v["objects"]
+                .as_array_mut()
+                .unwrap()
+                .push(serde_json::json!({"id": 3, "label": "ghost"}))
+        });
+        let p = problems_of(dir.path());
+        assert_problem(&p, "masks.png: pixels: mask id 9 has no object");
+        assert_problem(&p, "scene.json: objects[2].id: object 3 has no pixels");
+    }
+
+    #[test]
+    fn non_finite_numbers_are_rejected() {
+        let (dir, _) = saved();
+        let path = dir.path().join(SCENE_FILE);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let text = text.replacen("\"fx\": ", "\"fx\": 1e999, \"was\": ", 1);
+        std::fs::write(&path, text).unwrap();
+        assert_problem(&problems_of(dir.path()), "scene.json: camera.fx");
+        // Negative and zero sizes are caught by validation rather than by the parser.
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| v["objects"][0]["box3d"]["size"][1] = (-1.0).into());
+        assert_problem(
+            &problems_of(dir.path()),
+            "scene.json: objects[0].box3d.size: every extent must be positive",
+        );
+    }
+
+    #[test]
+    fn unknown_version_is_rejected_first() {
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| v["version"] = 7.into());
+        assert_eq!(
+            problems_of(dir.path()),
+            vec!["scene.json: version: unknown format version 7; this Cairn reads version 1"]
+        );
+    }
+
+    #[test]
+    fn duplicate_ids_are_rejected() {
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| v["objects"][1]["id"] = 1.into());
+        assert_problem(
+            &problems_of(dir.path()),
+            "scene.json: objects[1].id: duplicate id 1 (also objects[0])",
+        );
+    }
+
+    #[test]
+    fn relations_must_name_known_objects() {
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| v["support"][0]["supported"] = 5.into());
+        assert_problem(
+            &problems_of(dir.path()),
+            "scene.json: support[0].supported: names unknown object 5",
+        );
+    }
+
+    #[test]
+    fn type_errors_name_the_field() {
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| v["camera"]["width"] = "wide".into());
+        let p = problems_of(dir.path());
+        assert_eq!(p.len(), 1);
+        assert!(p[0].starts_with("scene.json: camera.width: invalid type"), "{p:?}");
+    }
+
+    #[test]
+    fn all_problems_are_reported_together() {
+        let (dir, _) = saved();
+        edit_json(dir.path(), |v| {
+            v["objects"][1]["id"] = 1.into();
+            v["support"][0]["supporter"] = 8.into();
+            v["shelf"]["depth"] = 0.into();
+        });
+        std::fs::remove_file(dir.path().join(RGB_FILE)).unwrap();
+        let p = problems_of(dir.path());
+        assert!(p.len() >= 4, "{p:#?}");
+    }
+
+    #[test]
+    fn save_refuses_what_it_could_not_load() {
+        let mut scene = small_scene();
+        scene.depth.put_pixel(0, 0, Luma([f32::NAN]));
+        scene.objects[0].box3d.as_mut().unwrap().center.x = f64::INFINITY;
+        let dir = tempfile::tempdir().unwrap();
+        let err = save(&scene, dir.path()).unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains("depth.png: pixels"), "{text}");
+        assert!(text.contains("objects[0].box3d.center: must be finite"), "{text}");
+        assert!(!dir.path().join(SCENE_FILE).exists(), "nothing written");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn random_bytes_never_panic(
+            bytes in proptest::collection::vec(any::<u8>(), 0..2048),
+            which in 0usize..4,
+            png_header in any::<bool>(),
+        ) {
+            let (dir, _) = saved();
+            let name = [SCENE_FILE, DEPTH_FILE, MASKS_FILE, RGB_FILE][which];
+            let mut content = Vec::new();
+            if png_header && which > 0 {
+                // Start like a PNG so the decoder gets past the signature.
+                content.extend_from_slice(b"\x89PNG\r\n\x1a\n");
+            }
+            content.extend_from_slice(&bytes);
+            std::fs::write(dir.path().join(name), &content).unwrap();
+            let result = load(dir.path());
+            prop_assert!(result.is_err(), "random {name} loaded");
+            let problems = result.unwrap_err().problems().to_vec();
+            prop_assert!(problems.iter().any(|p| p.file.ends_with(name)), "{problems:?}");
+        }
+
+        #[test]
+        fn truncated_pngs_never_panic(cut in 0usize..400, which in 1usize..4) {
+            let (dir, _) = saved();
+            let name = [SCENE_FILE, DEPTH_FILE, MASKS_FILE, RGB_FILE][which];
+            let path = dir.path().join(name);
+            let full = std::fs::read(&path).unwrap();
+            // Cut into the image data: losing only the 12-byte end chunk leaves a whole image.
+            std::fs::write(&path, &full[..cut.min(full.len().saturating_sub(13))]).unwrap();
+            prop_assert!(load(dir.path()).is_err());
+        }
+    }
+
+    #[test]
+    fn pixel_boxes_come_from_the_masks() {
+        let (dir, _) = saved();
+        let loaded = load(dir.path()).unwrap();
+        assert_eq!(
+            loaded.object(2).unwrap().bbox,
+            PixelBox {
+                x: 10,
+                y: 12,
+                width: 10,
+                height: 8
+            }
+        );
     }
 }

@@ -25,13 +25,18 @@ pub struct SimParams {
     pub density: f32,
     /// Seconds per step.
     pub dt: f32,
+    /// Natural frequency of the contact constraints, Hz: higher is stiffer.
+    pub contact_frequency: f32,
     /// Upper bound on simulated time when settling, seconds.
     pub max_settle_time: f32,
-    /// Below these speeds (m/s, rad/s) an object counts as still.
-    pub rest_linear_speed: f32,
-    pub rest_angular_speed: f32,
-    /// How long every object must stay still for the world to count as at rest, seconds.
-    pub rest_duration: f32,
+    /// The world is at rest when, over each of `rest_windows` consecutive windows of
+    /// `rest_window` seconds, no object's centre moved more than `rest_displacement` metres nor
+    /// turned more than `rest_rotation` radians. Net motion over a window, not speed, because a
+    /// resting stack in an iterative solver buzzes at a few mm/s without going anywhere.
+    pub rest_window: f32,
+    pub rest_windows: usize,
+    pub rest_displacement: f64,
+    pub rest_rotation: f64,
 }
 
 impl Default for SimParams {
@@ -41,10 +46,12 @@ impl Default for SimParams {
             restitution: 0.1,
             density: 1.0,
             dt: 1.0 / 100.0,
+            contact_frequency: 60.0,
             max_settle_time: 6.0,
-            rest_linear_speed: 0.002,
-            rest_angular_speed: 0.03,
-            rest_duration: 0.2,
+            rest_window: 0.25,
+            rest_windows: 2,
+            rest_displacement: 0.0003,
+            rest_rotation: 0.003,
         }
     }
 }
@@ -54,8 +61,8 @@ impl SimParams {
         (self.max_settle_time / self.dt).ceil() as usize
     }
 
-    fn rest_steps(&self) -> usize {
-        (self.rest_duration / self.dt).ceil().max(1.0) as usize
+    fn window_steps(&self) -> usize {
+        (self.rest_window / self.dt).ceil().max(1.0) as usize
     }
 }
 
@@ -100,6 +107,13 @@ impl PhysicsTwin {
         // Rapier scales its tolerances (allowed penetration, prediction distance, sleep speeds)
         // by a typical object size; the default of 1 m lets 10 cm boxes sink a millimetre.
         integration.length_unit = LENGTH_UNIT;
+        // Stiffer contacts than rapier's default (30 Hz): soft contacts sink under the weight of
+        // a stack, and a box that rises by a millimetre when the load above it goes would count
+        // as moved.
+        integration.contact_natural_frequency = params.contact_frequency;
+        // One friction constraint per contact point: the simplified model lets stacks buzz.
+        integration.friction_model = FrictionModel::Coulomb;
+        integration.num_solver_iterations = 8;
         let mut twin = Self {
             params: params.clone(),
             gravity: vector![0.0, 0.0, -9.81],
@@ -173,7 +187,12 @@ impl PhysicsTwin {
     /// Adds a dynamic box, or replaces the one with the same id.
     pub fn add_box(&mut self, id: ObjectId, b: &OrientedBox) {
         self.remove(id);
-        let body = RigidBodyBuilder::dynamic().pose(to_rapier(&b.pose())).build();
+        // No sleeping: rapier's sleep threshold would freeze a box that is still slowly tipping,
+        // and a dozen bodies cost little to keep awake.
+        let body = RigidBodyBuilder::dynamic()
+            .pose(to_rapier(&b.pose()))
+            .can_sleep(false)
+            .build();
         let handle = self.bodies.insert(body);
         let h = b.half_extents().cast::<f32>();
         let collider = ColliderBuilder::cuboid(h.x, h.y, h.z)
@@ -199,10 +218,6 @@ impl PhysicsTwin {
             &mut self.multibody_joints,
             true,
         );
-        // Objects resting on the removed one may be asleep; they must feel its absence.
-        for (h, _) in self.objects.values() {
-            self.bodies[*h].wake_up(true);
-        }
         true
     }
 
@@ -232,38 +247,36 @@ impl PhysicsTwin {
         }
     }
 
-    /// Steps until every object has been still for `rest_duration`, or the step bound is hit.
+    /// Steps until the world is at rest (see [`SimParams::rest_window`]), or the step bound is hit.
     pub fn settle(&mut self) -> Settle {
         let max = self.params.max_settle_steps();
-        let need = self.params.rest_steps();
-        let mut still_for = 0;
-        for n in 1..=max {
-            self.step();
-            if self.is_still() {
-                still_for += 1;
-                if still_for >= need {
-                    return Settle {
-                        steps: n,
-                        at_rest: true,
-                    };
-                }
-            } else {
-                still_for = 0;
+        let window = self.params.window_steps();
+        let mut start = self.boxes();
+        let mut quiet_windows = 0;
+        let mut n = 0;
+        while n + window <= max {
+            for _ in 0..window {
+                self.step();
             }
+            n += window;
+            let now = self.boxes();
+            let quiet = motions(&start, &now).iter().all(|m| {
+                m.displacement <= self.params.rest_displacement
+                    && m.rotation <= self.params.rest_rotation
+            });
+            quiet_windows = if quiet { quiet_windows + 1 } else { 0 };
+            if quiet_windows >= self.params.rest_windows {
+                return Settle {
+                    steps: n,
+                    at_rest: true,
+                };
+            }
+            start = now;
         }
         Settle {
-            steps: max,
+            steps: n,
             at_rest: false,
         }
-    }
-
-    fn is_still(&self) -> bool {
-        self.objects.values().all(|(h, _)| {
-            let b = &self.bodies[*h];
-            b.is_sleeping()
-                || (b.linvel().norm() < self.params.rest_linear_speed
-                    && b.angvel().norm() < self.params.rest_angular_speed)
-        })
     }
 
     /// Total steps taken since the world was made.
@@ -408,7 +421,7 @@ mod tests {
             assert!((m.displacement - 0.06).abs() < 0.005, "{m:?}");
         }
         let top = simulate_removal(&shelf, &settled, 3, &params);
-        assert!(top.motions.iter().all(|m| m.displacement < 0.001));
+        assert!(top.motions.iter().all(|m| m.displacement < 0.001), "{top:?}");
     }
 
     #[test]

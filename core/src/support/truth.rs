@@ -12,7 +12,7 @@ use parry3d::shape::Cuboid;
 use rayon::prelude::*;
 
 use crate::scene::{ObjectId, OrientedBox, Provenance, Shelf, SupportRelation};
-use crate::sim::{SimParams, simulate_removal};
+use crate::sim::{PhysicsTwin, SimParams, motions, simulate_removal};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundTruthParams {
@@ -56,19 +56,24 @@ fn o_pose(b: &OrientedBox) -> nalgebra::Isometry3<f32> {
     b.pose().cast()
 }
 
-/// The ground-truth relations of a settled arrangement, sorted by (supporter, supported). One
-/// removal simulation per object, run in parallel; the result does not depend on thread count.
+/// The ground-truth relations of an arrangement, sorted by (supporter, supported). One removal
+/// simulation per object, run in parallel; the result does not depend on thread count.
+///
+/// Motion is measured against a baseline run in which nothing is removed, so that an input that
+/// was not quite at rest (`cairn build --no-settle`) does not count its own settling as collapse.
 pub fn ground_truth(
     shelf: &Shelf,
     boxes: &[(ObjectId, OrientedBox)],
     params: &GroundTruthParams,
 ) -> Vec<SupportRelation> {
+    let mut baseline = PhysicsTwin::new(shelf, boxes, &params.sim);
+    baseline.settle();
+    let baseline = baseline.boxes();
     let per_target: Vec<Vec<SupportRelation>> = boxes
         .par_iter()
         .map(|(target, target_box)| {
             let removal = simulate_removal(shelf, boxes, *target, &params.sim);
-            removal
-                .motions
+            motions(&baseline, &removal.after)
                 .iter()
                 .filter(|m| m.displacement > params.displacement_threshold)
                 .filter(|m| {
@@ -96,6 +101,53 @@ pub fn ground_truth(
 mod tests {
     use super::*;
     use nalgebra::Point3;
+
+    fn settled(boxes: &[(ObjectId, OrientedBox)]) -> Vec<(ObjectId, OrientedBox)> {
+        let mut twin = PhysicsTwin::new(&Shelf::default(), boxes, &SimParams::default());
+        assert!(twin.settle().at_rest);
+        twin.boxes()
+    }
+
+    fn pairs(relations: &[SupportRelation]) -> Vec<(ObjectId, ObjectId)> {
+        relations.iter().map(|r| (r.supporter, r.supported)).collect()
+    }
+
+    #[test]
+    fn a_column_of_three_has_exactly_two_direct_relations() {
+        let column: Vec<_> = (0..3)
+            .map(|i| {
+                let b = OrientedBox::axis_aligned(
+                    Point3::new(0.165, 0.12, 0.0301 + 0.0602 * f64::from(i)),
+                    Vector3::new(0.12, 0.08, 0.06),
+                );
+                (i as ObjectId + 1, b)
+            })
+            .collect();
+        let boxes = settled(&column);
+        let truth = ground_truth(&Shelf::default(), &boxes, &GroundTruthParams::default());
+        assert_eq!(pairs(&truth), vec![(1, 2), (2, 3)]);
+        assert!(truth.iter().all(|r| matches!(r.provenance, Provenance::Physics { .. })));
+    }
+
+    #[test]
+    fn a_free_standing_box_supports_nothing() {
+        let one = [(
+            1,
+            OrientedBox::axis_aligned(Point3::new(0.1, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08)),
+        )];
+        let truth = ground_truth(&Shelf::default(), &settled(&one), &GroundTruthParams::default());
+        assert!(truth.is_empty());
+    }
+
+    #[test]
+    fn neighbours_that_do_not_touch_are_independent() {
+        let two = [
+            (1, OrientedBox::axis_aligned(Point3::new(0.06, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08))),
+            (2, OrientedBox::axis_aligned(Point3::new(0.2, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08))),
+        ];
+        let truth = ground_truth(&Shelf::default(), &settled(&two), &GroundTruthParams::default());
+        assert!(truth.is_empty());
+    }
 
     #[test]
     fn touching_uses_the_gap_between_faces() {

@@ -1,0 +1,163 @@
+use std::path::Path;
+
+use crate::{cairn_err, cairn_ok, inspect, root};
+
+fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn generate_each_arrangement_twice_gives_identical_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    for arrangement in ["shelved", "stacked", "random"] {
+        let mut runs = Vec::new();
+        for run in 0..2 {
+            let out = tmp.path().join(format!("{arrangement}-{run}"));
+            cairn_ok(&[
+                "generate",
+                "--arrangement",
+                arrangement,
+                "--objects",
+                "7",
+                "--seed",
+                "42",
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            runs.push(out);
+        }
+        assert_eq!(files_of(&runs[0]), files_of(&runs[1]), "{arrangement}");
+        let v = inspect(&runs[0]);
+        assert_eq!(v["width"], 640);
+        assert_eq!(v["height"], 480);
+        let objects = v["objects"].as_array().unwrap();
+        assert_eq!(objects.len(), 7);
+        for o in objects {
+            assert!(o["id"].as_u64().unwrap() >= 1);
+            assert_eq!(o["bbox"].as_array().unwrap().len(), 4);
+            assert_eq!(o["box3d"]["size"].as_array().unwrap().len(), 3);
+        }
+        assert_eq!(v["metadata"]["arrangement"], arrangement);
+    }
+}
+
+#[test]
+fn build_from_boxes_computes_ground_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let boxes = tmp.path().join("boxes.json");
+    std::fs::write(
+        &boxes,
+        r#"{"shelf": {"width": 330, "depth": 280, "height": 330},
+            "boxes": [
+              {"id": 1, "size": [120, 80, 60], "center": [165, 120, 30], "label": "bottom"},
+              {"id": 2, "size": [120, 80, 60], "center": [165, 120, 90.5], "label": "middle"},
+              {"id": 3, "size": [120, 80, 60], "center": [165, 120, 151], "label": "top"}]}"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("scene");
+    cairn_ok(&[
+        "build",
+        "--boxes",
+        boxes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--width",
+        "320",
+        "--height",
+        "240",
+    ]);
+    let v = inspect(&out);
+    assert_eq!(v["width"], 320);
+    let support: Vec<(u64, u64)> = v["support"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["supporter"].as_u64().unwrap(), r["supported"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(support, vec![(1, 2), (2, 3)]);
+    assert_eq!(v["objects"][2]["label"], "top");
+    let z = v["objects"][0]["box3d"]["center"][2].as_f64().unwrap();
+    assert!((z - 30.0).abs() < 1.5, "settled on the floor: {z}");
+
+    // The human-readable form names the same relations.
+    let table = cairn_ok(&["inspect", out.to_str().unwrap()]);
+    assert!(table.contains("1 supports 2"), "{table}");
+}
+
+#[test]
+fn bad_boxes_file_names_file_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let boxes = tmp.path().join("boxes.json");
+    std::fs::write(
+        &boxes,
+        r#"{"boxes": [{"id": 1, "size": [100, -5, 60], "center": [165, 120, 30]}]}"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("scene");
+    let msg = cairn_err(&[
+        "build",
+        "--boxes",
+        boxes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("boxes.json: boxes[0].size"), "{msg}");
+    assert!(!out.exists(), "nothing written for bad input");
+}
+
+#[test]
+fn inspect_of_a_missing_scene_fails_cleanly() {
+    let msg = cairn_err(&["inspect", "/nonexistent/scene", "--json"]);
+    assert!(msg.contains("/nonexistent/scene/scene.json: missing"), "{msg}");
+}
+
+#[test]
+fn every_sample_scene_loads_with_ground_truth() {
+    let dir = root().join("scenes");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if !path.join("scene.json").exists() {
+            continue;
+        }
+        let v = inspect(&path);
+        assert!(!v["objects"].as_array().unwrap().is_empty(), "{}", path.display());
+        count += 1;
+    }
+    assert!(count >= 15, "only {count} sample scenes");
+}
+
+#[test]
+fn sample_scenes_show_the_papers_situations() {
+    let support_of = |name: &str| -> Vec<(u64, u64)> {
+        let v = inspect(&root().join("scenes").join(name));
+        v["support"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| (r["supporter"].as_u64().unwrap(), r["supported"].as_u64().unwrap()))
+            .collect()
+    };
+    assert!(support_of("single-box").is_empty());
+    // The target (1) holds up both boxes stacked on it, directly or through the other.
+    let two_on_target = support_of("two-on-target");
+    assert!(two_on_target.contains(&(1, 2)), "{two_on_target:?}");
+    assert!(two_on_target.contains(&(2, 3)), "{two_on_target:?}");
+    let one = support_of("target-supports-one");
+    assert_eq!(one.iter().filter(|(s, _)| *s == 1).count(), 1, "{one:?}");
+    let leaning = support_of("leaning-pair");
+    assert!(leaning.contains(&(1, 2)) && leaning.contains(&(2, 1)), "{leaning:?}");
+    let row = support_of("shelved-leaning");
+    assert!(!row.is_empty(), "the leaning box rests on its neighbour: {row:?}");
+}
