@@ -133,6 +133,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Scene, GenerateError> {
     for attempt in 0..MAX_ATTEMPTS {
         let Some(spec) = layout(&shelf, opts, &mut rng) else {
             last = "the boxes did not fit in the shelf".into();
+            tracing::debug!(attempt, "{last}");
             continue;
         };
         match build_scene(&spec, &opts.build) {
@@ -140,6 +141,7 @@ pub fn generate(opts: &GenerateOptions) -> Result<Scene, GenerateError> {
                 let areas = mask_areas(&scene.masks);
                 if let Some((id, px)) = areas.iter().find(|(_, px)| **px < min_pixels) {
                     last = format!("object {id} shows only {px} pixels");
+                    tracing::debug!(attempt, "{last}");
                     continue;
                 }
                 let m = &mut scene.metadata;
@@ -150,7 +152,10 @@ pub fn generate(opts: &GenerateOptions) -> Result<Scene, GenerateError> {
                 m.insert("generator".into(), json!("cairn-generate/1"));
                 return Ok(scene);
             }
-            Err(e) => last = e.to_string(),
+            Err(e) => {
+                last = e.to_string();
+                tracing::debug!(attempt, "{last}");
+            }
         }
     }
     Err(GenerateError::NoLayout {
@@ -291,9 +296,9 @@ fn stacked(
         let e = ty.extents;
         let rotation = if messy[i] {
             UnitQuaternion::from_euler_angles(
-                uniform(rng, -0.3, 0.3),
-                uniform(rng, -0.3, 0.3),
-                uniform(rng, -0.8, 0.8),
+                uniform(rng, -0.15, 0.15),
+                uniform(rng, -0.15, 0.15),
+                uniform(rng, -0.6, 0.6),
             )
         } else {
             UnitQuaternion::identity()
