@@ -158,6 +158,6 @@ fn sample_scenes_show_the_papers_situations() {
     assert_eq!(one.iter().filter(|(s, _)| *s == 1).count(), 1, "{one:?}");
     let leaning = support_of("leaning-pair");
     assert!(leaning.contains(&(1, 2)) && leaning.contains(&(2, 1)), "{leaning:?}");
-    let row = support_of("shelved-leaning");
+    let row = support_of("leaning-row");
     assert!(!row.is_empty(), "the leaning box rests on its neighbour: {row:?}");
 }
