@@ -78,7 +78,11 @@ fn table(dir: &Path, scene: &Scene) -> String {
         s.width * 1000.0,
         s.depth * 1000.0,
         s.height * 1000.0,
-        if scene.rgb.is_some() { ", with colour" } else { "" }
+        if scene.rgb.is_some() {
+            ", with colour"
+        } else {
+            ""
+        }
     );
     if !scene.metadata.is_empty() {
         let facts: Vec<String> = scene
@@ -113,7 +117,11 @@ fn table(dir: &Path, scene: &Scene) -> String {
             o.id, o.label, bbox, centre, size
         );
     }
-    let _ = writeln!(out, "\n{} support relations (ground truth):", scene.support.len());
+    let _ = writeln!(
+        out,
+        "\n{} support relations (ground truth):",
+        scene.support.len()
+    );
     for r in &scene.support {
         let _ = writeln!(
             out,

@@ -12,7 +12,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "cairn", version, about = "See and correct a robot's extraction plan before it runs")]
+#[command(
+    name = "cairn",
+    version,
+    about = "See and correct a robot's extraction plan before it runs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -1,1 +1,55 @@
-fn main(){}
+//! The foundation's hot paths: settling a scene, one removal simulation, rendering.
+//! Run with `cargo bench -p cairn-core --bench foundation`.
+
+use cairn_core::render::render;
+use cairn_core::scene::{Camera, Shelf};
+use cairn_core::sim::{PhysicsTwin, SimParams, simulate_removal};
+use cairn_core::synth::generate::{Arrangement, GenerateOptions, layout};
+use cairn_core::synth::{BuildOptions, generate};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::SeedableRng;
+
+fn options() -> GenerateOptions {
+    GenerateOptions {
+        arrangement: Arrangement::Stacked,
+        objects: 10,
+        seed: 2,
+        disorganized: false,
+        build: BuildOptions::default(),
+    }
+}
+
+fn foundation(c: &mut Criterion) {
+    let shelf = Shelf::default();
+    let params = SimParams::default();
+    let opts = options();
+    // An unsettled 10-box stacked layout, and a settled 10-box scene.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let unsettled = std::iter::repeat_with(|| layout(&shelf, &opts, &mut rng))
+        .flatten()
+        .next()
+        .expect("a layout fits")
+        .geometry();
+    let scene = generate(&opts).expect("a 10-box stacked scene generates");
+    let settled = scene.boxes();
+    let target = settled[0].0;
+
+    c.bench_function("settle 10 boxes", |b| {
+        b.iter(|| {
+            let mut twin = PhysicsTwin::new(&shelf, &unsettled, &params);
+            twin.settle()
+        })
+    });
+    c.bench_function("removal simulation, 10 boxes", |b| {
+        b.iter(|| simulate_removal(&shelf, &settled, target, &params))
+    });
+    for (w, h) in [(640, 480), (256, 256)] {
+        let camera = Camera::default_for(&shelf, w, h);
+        c.bench_function(&format!("render {w}x{h}, 10 boxes"), |b| {
+            b.iter(|| render(&camera, &shelf, &settled))
+        });
+    }
+}
+
+criterion_group!(benches, foundation);
+criterion_main!(benches);

@@ -190,9 +190,19 @@ fn shelf_quads(shelf: &Shelf) -> [Quad; 5] {
         cull: false,
     };
     [
-        wall([p(0.0, 0.0, 0.0), p(w, 0.0, 0.0), p(w, d, 0.0), p(0.0, d, 0.0)]),
+        wall([
+            p(0.0, 0.0, 0.0),
+            p(w, 0.0, 0.0),
+            p(w, d, 0.0),
+            p(0.0, d, 0.0),
+        ]),
         wall([p(0.0, d, 0.0), p(w, d, 0.0), p(w, d, h), p(0.0, d, h)]),
-        wall([p(0.0, 0.0, 0.0), p(0.0, d, 0.0), p(0.0, d, h), p(0.0, 0.0, h)]),
+        wall([
+            p(0.0, 0.0, 0.0),
+            p(0.0, d, 0.0),
+            p(0.0, d, h),
+            p(0.0, 0.0, h),
+        ]),
         wall([p(w, 0.0, 0.0), p(w, d, 0.0), p(w, d, h), p(w, 0.0, h)]),
         wall([p(0.0, 0.0, h), p(w, 0.0, h), p(w, d, h), p(0.0, d, h)]),
     ]
@@ -357,7 +367,10 @@ mod tests {
         // The front face projects to a square of side f * 0.1 / 0.45 pixels.
         let bb = mask_boxes(&r.masks)[&7];
         let side = cam.intrinsics.fx * 0.1 / 0.45;
-        assert!((f64::from(bb.width) - side).abs() <= 2.0, "{bb:?} vs {side}");
+        assert!(
+            (f64::from(bb.width) - side).abs() <= 2.0,
+            "{bb:?} vs {side}"
+        );
         // The back wall is seen around the box, at the shelf's depth.
         let wall = r.depth.get_pixel(320, 150).0[0];
         assert!((wall - 0.68).abs() < 1e-4, "{wall}");
@@ -373,7 +386,10 @@ mod tests {
         let r = render(&cam, &shelf, &[(2, back), (1, front)]);
         let areas = mask_areas(&r.masks);
         assert!(areas.contains_key(&1));
-        assert!(!areas.contains_key(&2), "a smaller box right behind is hidden");
+        assert!(
+            !areas.contains_key(&2),
+            "a smaller box right behind is hidden"
+        );
     }
 
     #[test]

@@ -83,7 +83,12 @@ fn build_from_boxes_computes_ground_truth() {
         .as_array()
         .unwrap()
         .iter()
-        .map(|r| (r["supporter"].as_u64().unwrap(), r["supported"].as_u64().unwrap()))
+        .map(|r| {
+            (
+                r["supporter"].as_u64().unwrap(),
+                r["supported"].as_u64().unwrap(),
+            )
+        })
         .collect();
     assert_eq!(support, vec![(1, 2), (2, 3)]);
     assert_eq!(v["objects"][2]["label"], "top");
@@ -119,7 +124,10 @@ fn bad_boxes_file_names_file_and_field() {
 #[test]
 fn inspect_of_a_missing_scene_fails_cleanly() {
     let msg = cairn_err(&["inspect", "/nonexistent/scene", "--json"]);
-    assert!(msg.contains("/nonexistent/scene/scene.json: missing"), "{msg}");
+    assert!(
+        msg.contains("/nonexistent/scene/scene.json: missing"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -132,7 +140,11 @@ fn every_sample_scene_loads_with_ground_truth() {
             continue;
         }
         let v = inspect(&path);
-        assert!(!v["objects"].as_array().unwrap().is_empty(), "{}", path.display());
+        assert!(
+            !v["objects"].as_array().unwrap().is_empty(),
+            "{}",
+            path.display()
+        );
         count += 1;
     }
     assert!(count >= 15, "only {count} sample scenes");
@@ -146,7 +158,12 @@ fn sample_scenes_show_the_papers_situations() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|r| (r["supporter"].as_u64().unwrap(), r["supported"].as_u64().unwrap()))
+            .map(|r| {
+                (
+                    r["supporter"].as_u64().unwrap(),
+                    r["supported"].as_u64().unwrap(),
+                )
+            })
             .collect()
     };
     assert!(support_of("single-box").is_empty());
@@ -157,7 +174,13 @@ fn sample_scenes_show_the_papers_situations() {
     let one = support_of("target-supports-one");
     assert_eq!(one.iter().filter(|(s, _)| *s == 1).count(), 1, "{one:?}");
     let leaning = support_of("leaning-pair");
-    assert!(leaning.contains(&(1, 2)) && leaning.contains(&(2, 1)), "{leaning:?}");
+    assert!(
+        leaning.contains(&(1, 2)) && leaning.contains(&(2, 1)),
+        "{leaning:?}"
+    );
     let row = support_of("leaning-row");
-    assert!(!row.is_empty(), "the leaning box rests on its neighbour: {row:?}");
+    assert!(
+        !row.is_empty(),
+        "the leaning box rests on its neighbour: {row:?}"
+    );
 }

@@ -42,7 +42,8 @@ impl Camera {
         };
         // Columns are the camera axes in world coordinates: x -> +x, y (down) -> -z, z -> +y.
         let axes = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
-        let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
+        let rotation =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
         let position = Vector3::new(0.5 * shelf.width, -DEFAULT_STANDOFF, 0.5 * shelf.height);
         Self {
             width,

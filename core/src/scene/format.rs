@@ -49,7 +49,13 @@ impl fmt::Display for Problem {
         if self.field.is_empty() {
             write!(f, "{}: {}", self.file.display(), self.message)
         } else {
-            write!(f, "{}: {}: {}", self.file.display(), self.field, self.message)
+            write!(
+                f,
+                "{}: {}: {}",
+                self.file.display(),
+                self.field,
+                self.message
+            )
         }
     }
 }
@@ -356,7 +362,11 @@ fn parse_scene_json(path: &Path) -> Result<SceneJson, Problem> {
                 Ok(_) => String::new(),
             };
             let field = if field == "." { String::new() } else { field };
-            let what = if field.is_empty() { "not valid JSON: " } else { "" };
+            let what = if field.is_empty() {
+                "not valid JSON: "
+            } else {
+                ""
+            };
             return Err(problem(path, field, format!("{what}{e}")));
         }
     };
@@ -481,7 +491,10 @@ fn check_scene_json(file: &SceneJson, path: &Path, problems: &mut Vec<Problem>) 
             problems.push(problem(
                 path,
                 format!("support[{i}]"),
-                format!("relation {} -> {} is listed twice", r.supporter, r.supported),
+                format!(
+                    "relation {} -> {} is listed twice",
+                    r.supporter, r.supported
+                ),
             ));
         }
         match &r.provenance {
@@ -536,7 +549,11 @@ fn decode_depth(img: DynamicImage, path: &Path, problems: &mut Vec<Problem>) -> 
     match img {
         DynamicImage::ImageLuma16(mm) => {
             let (w, h) = mm.dimensions();
-            let metres = mm.into_raw().into_iter().map(|v| f32::from(v) / 1000.0).collect();
+            let metres = mm
+                .into_raw()
+                .into_iter()
+                .map(|v| f32::from(v) / 1000.0)
+                .collect();
             DepthImage::from_raw(w, h, metres)
         }
         other => {
@@ -674,12 +691,9 @@ pub fn save(scene: &Scene, dir: &Path) -> Result<(), SceneError> {
         .iter()
         .map(|&m| (m * 1000.0).round() as u16)
         .collect();
-    let depth_mm = image::ImageBuffer::<Luma<u16>, _>::from_raw(
-        scene.depth.width(),
-        scene.depth.height(),
-        mm,
-    )
-    .expect("buffer matches its own dimensions");
+    let depth_mm =
+        image::ImageBuffer::<Luma<u16>, _>::from_raw(scene.depth.width(), scene.depth.height(), mm)
+            .expect("buffer matches its own dimensions");
     write_png(&dir.join(DEPTH_FILE), DynamicImage::ImageLuma16(depth_mm))?;
     write_png(
         &dir.join(MASKS_FILE),
@@ -698,8 +712,18 @@ pub fn save(scene: &Scene, dir: &Path) -> Result<(), SceneError> {
 
 fn check_images(scene: &Scene, dir: &Path, problems: &mut Vec<Problem>) {
     let want = (scene.camera.width, scene.camera.height);
-    check_size(&dir.join(DEPTH_FILE), scene.depth.dimensions(), want, problems);
-    check_size(&dir.join(MASKS_FILE), scene.masks.dimensions(), want, problems);
+    check_size(
+        &dir.join(DEPTH_FILE),
+        scene.depth.dimensions(),
+        want,
+        problems,
+    );
+    check_size(
+        &dir.join(MASKS_FILE),
+        scene.masks.dimensions(),
+        want,
+        problems,
+    );
     if let Some(rgb) = &scene.rgb {
         check_size(&dir.join(RGB_FILE), rgb.dimensions(), want, problems);
     }
@@ -965,7 +989,10 @@ mod tests {
         image::GrayImage::new(32, 24)
             .save(dir.path().join(DEPTH_FILE))
             .unwrap();
-        assert_problem(&problems_of(dir.path()), "depth.png: pixels: must be a 16-bit");
+        assert_problem(
+            &problems_of(dir.path()),
+            "depth.png: pixels: must be a 16-bit",
+        );
     }
 
     #[test]
@@ -1009,7 +1036,9 @@ mod tests {
         assert_problem(&problems_of(dir.path()), "scene.json: camera.fx");
         // Negative and zero sizes are caught by validation rather than by the parser.
         let (dir, _) = saved();
-        edit_json(dir.path(), |v| v["objects"][0]["box3d"]["size"][1] = (-1.0).into());
+        edit_json(dir.path(), |v| {
+            v["objects"][0]["box3d"]["size"][1] = (-1.0).into()
+        });
         assert_problem(
             &problems_of(dir.path()),
             "scene.json: objects[0].box3d.size: every extent must be positive",
@@ -1052,7 +1081,10 @@ mod tests {
         edit_json(dir.path(), |v| v["camera"]["width"] = "wide".into());
         let p = problems_of(dir.path());
         assert_eq!(p.len(), 1);
-        assert!(p[0].starts_with("scene.json: camera.width: invalid type"), "{p:?}");
+        assert!(
+            p[0].starts_with("scene.json: camera.width: invalid type"),
+            "{p:?}"
+        );
     }
 
     #[test]
@@ -1077,7 +1109,10 @@ mod tests {
         let err = save(&scene, dir.path()).unwrap_err();
         let text = err.to_string();
         assert!(text.contains("depth.png: pixels"), "{text}");
-        assert!(text.contains("objects[0].box3d.center: must be finite"), "{text}");
+        assert!(
+            text.contains("objects[0].box3d.center: must be finite"),
+            "{text}"
+        );
         assert!(!dir.path().join(SCENE_FILE).exists(), "nothing written");
     }
 

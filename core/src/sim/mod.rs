@@ -66,6 +66,8 @@ impl SimParams {
     }
 }
 
+/// Solver iterations per step; rapier's default of 4 leaves tall stacks wobbling.
+const SOLVER_ITERATIONS: usize = 8;
 /// Typical object size, metres.
 const LENGTH_UNIT: f32 = 0.1;
 /// Thickness of the shelf's fixed walls, metres; thick enough that nothing tunnels through.
@@ -102,18 +104,20 @@ impl PhysicsTwin {
     /// A world with the shelf and the given boxes, inserted in id order so that the same input
     /// always gives the same simulation.
     pub fn new(shelf: &Shelf, boxes: &[(ObjectId, OrientedBox)], params: &SimParams) -> Self {
-        let mut integration = IntegrationParameters::default();
-        integration.dt = params.dt;
-        // Rapier scales its tolerances (allowed penetration, prediction distance, sleep speeds)
-        // by a typical object size; the default of 1 m lets 10 cm boxes sink a millimetre.
-        integration.length_unit = LENGTH_UNIT;
-        // Stiffer contacts than rapier's default (30 Hz): soft contacts sink under the weight of
-        // a stack, and a box that rises by a millimetre when the load above it goes would count
-        // as moved.
-        integration.contact_natural_frequency = params.contact_frequency;
-        // One friction constraint per contact point: the simplified model lets stacks buzz.
-        integration.friction_model = FrictionModel::Coulomb;
-        integration.num_solver_iterations = 8;
+        let integration = IntegrationParameters {
+            dt: params.dt,
+            // Rapier scales its tolerances (allowed penetration, prediction distance) by a
+            // typical object size; the default of 1 m lets 10 cm boxes sink a millimetre.
+            length_unit: LENGTH_UNIT,
+            // Stiffer contacts than rapier's default (30 Hz): soft contacts sink under the weight
+            // of a stack, and a box that rises by a millimetre when the load above it goes would
+            // count as moved.
+            contact_natural_frequency: params.contact_frequency,
+            // One friction constraint per contact point; the simplified model lets stacks buzz.
+            friction_model: FrictionModel::Coulomb,
+            num_solver_iterations: SOLVER_ITERATIONS,
+            ..IntegrationParameters::default()
+        };
         let mut twin = Self {
             params: params.clone(),
             gravity: vector![0.0, 0.0, -9.81],
@@ -316,7 +320,10 @@ pub struct Motion {
 }
 
 /// Motions of the objects present in both `before` and `after`.
-pub fn motions(before: &[(ObjectId, OrientedBox)], after: &[(ObjectId, OrientedBox)]) -> Vec<Motion> {
+pub fn motions(
+    before: &[(ObjectId, OrientedBox)],
+    after: &[(ObjectId, OrientedBox)],
+) -> Vec<Motion> {
     let after: BTreeMap<_, _> = after.iter().copied().collect();
     before
         .iter()
@@ -352,7 +359,11 @@ pub fn simulate_removal(
     twin.remove(target);
     let settle = twin.settle();
     let after = twin.boxes();
-    let before: Vec<_> = boxes.iter().copied().filter(|(id, _)| *id != target).collect();
+    let before: Vec<_> = boxes
+        .iter()
+        .copied()
+        .filter(|(id, _)| *id != target)
+        .collect();
     Removal {
         target,
         motions: motions(&before, &after),
@@ -421,7 +432,10 @@ mod tests {
             assert!((m.displacement - 0.06).abs() < 0.005, "{m:?}");
         }
         let top = simulate_removal(&shelf, &settled, 3, &params);
-        assert!(top.motions.iter().all(|m| m.displacement < 0.001), "{top:?}");
+        assert!(
+            top.motions.iter().all(|m| m.displacement < 0.001),
+            "{top:?}"
+        );
     }
 
     #[test]

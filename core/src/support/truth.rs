@@ -43,13 +43,8 @@ pub fn touching(a: &OrientedBox, b: &OrientedBox, tolerance: f64) -> bool {
     };
     // Cuboid-cuboid distance is always supported; a failure would be a parry bug, and treating
     // it as "not touching" errs on the side of fewer relations.
-    query::distance(
-        &o_pose(a),
-        &shape(a),
-        &o_pose(b),
-        &shape(b),
-    )
-    .is_ok_and(|d| f64::from(d) <= tolerance)
+    query::distance(&o_pose(a), &shape(a), &o_pose(b), &shape(b))
+        .is_ok_and(|d| f64::from(d) <= tolerance)
 }
 
 fn o_pose(b: &OrientedBox) -> nalgebra::Isometry3<f32> {
@@ -109,7 +104,10 @@ mod tests {
     }
 
     fn pairs(relations: &[SupportRelation]) -> Vec<(ObjectId, ObjectId)> {
-        relations.iter().map(|r| (r.supporter, r.supported)).collect()
+        relations
+            .iter()
+            .map(|r| (r.supporter, r.supported))
+            .collect()
     }
 
     #[test]
@@ -126,7 +124,11 @@ mod tests {
         let boxes = settled(&column);
         let truth = ground_truth(&Shelf::default(), &boxes, &GroundTruthParams::default());
         assert_eq!(pairs(&truth), vec![(1, 2), (2, 3)]);
-        assert!(truth.iter().all(|r| matches!(r.provenance, Provenance::Physics { .. })));
+        assert!(
+            truth
+                .iter()
+                .all(|r| matches!(r.provenance, Provenance::Physics { .. }))
+        );
     }
 
     #[test]
@@ -135,17 +137,37 @@ mod tests {
             1,
             OrientedBox::axis_aligned(Point3::new(0.1, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08)),
         )];
-        let truth = ground_truth(&Shelf::default(), &settled(&one), &GroundTruthParams::default());
+        let truth = ground_truth(
+            &Shelf::default(),
+            &settled(&one),
+            &GroundTruthParams::default(),
+        );
         assert!(truth.is_empty());
     }
 
     #[test]
     fn neighbours_that_do_not_touch_are_independent() {
         let two = [
-            (1, OrientedBox::axis_aligned(Point3::new(0.06, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08))),
-            (2, OrientedBox::axis_aligned(Point3::new(0.2, 0.1, 0.04), Vector3::new(0.07, 0.07, 0.08))),
+            (
+                1,
+                OrientedBox::axis_aligned(
+                    Point3::new(0.06, 0.1, 0.04),
+                    Vector3::new(0.07, 0.07, 0.08),
+                ),
+            ),
+            (
+                2,
+                OrientedBox::axis_aligned(
+                    Point3::new(0.2, 0.1, 0.04),
+                    Vector3::new(0.07, 0.07, 0.08),
+                ),
+            ),
         ];
-        let truth = ground_truth(&Shelf::default(), &settled(&two), &GroundTruthParams::default());
+        let truth = ground_truth(
+            &Shelf::default(),
+            &settled(&two),
+            &GroundTruthParams::default(),
+        );
         assert!(truth.is_empty());
     }
 

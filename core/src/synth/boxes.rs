@@ -99,7 +99,10 @@ fn parse(file: BoxesFile, path: &Path) -> Result<BoxesSpec, Vec<Problem>> {
     let mut box_problems = Vec::new();
     for (i, b) in file.boxes.iter().enumerate() {
         if b.id == 0 {
-            push(format!("boxes[{i}].id"), "ids start at 1; 0 is the background".into());
+            push(
+                format!("boxes[{i}].id"),
+                "ids start at 1; 0 is the background".into(),
+            );
         } else if let Some(first) = seen.insert(b.id, i) {
             push(
                 format!("boxes[{i}].id"),
@@ -210,9 +213,15 @@ mod tests {
         .unwrap_err();
         let text: Vec<String> = problems.iter().map(ToString::to_string).collect();
         assert_eq!(problems.len(), 3, "{text:?}");
-        assert!(text.iter().any(|t| t.contains("boxes[1].id") && t.contains("duplicate")));
+        assert!(
+            text.iter()
+                .any(|t| t.contains("boxes[1].id") && t.contains("duplicate"))
+        );
         assert!(text.iter().any(|t| t.contains("boxes[0].size")));
-        assert!(text.iter().any(|t| t.contains("boxes[1].center") && t.contains("outside")));
+        assert!(
+            text.iter()
+                .any(|t| t.contains("boxes[1].center") && t.contains("outside"))
+        );
     }
 
     #[test]
@@ -222,7 +231,11 @@ mod tests {
             origin(),
         )
         .unwrap_err();
-        assert!(problems[0].field.starts_with("boxes[0].size"), "{:?}", problems[0]);
+        assert!(
+            problems[0].field.starts_with("boxes[0].size"),
+            "{:?}",
+            problems[0]
+        );
     }
 
     #[test]

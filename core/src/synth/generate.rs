@@ -108,7 +108,9 @@ const DROP_GAP: f64 = 0.001;
 pub enum GenerateError {
     #[error("--objects must be between 1 and {MAX_OBJECTS}, got {0}")]
     ObjectCount(usize),
-    #[error("no valid {arrangement} layout of {objects} objects in {MAX_ATTEMPTS} attempts (last: {last})")]
+    #[error(
+        "no valid {arrangement} layout of {objects} objects in {MAX_ATTEMPTS} attempts (last: {last})"
+    )]
     NoLayout {
         arrangement: Arrangement,
         objects: usize,
@@ -219,7 +221,11 @@ fn placed(
 }
 
 fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    if hi <= lo { lo } else { rng.random_range(lo..hi) }
+    if hi <= lo {
+        lo
+    } else {
+        rng.random_range(lo..hi)
+    }
 }
 
 fn shelved(
@@ -319,7 +325,11 @@ fn stacked(
                 uniform(rng, hx, shelf.width - hx)
             };
             let x = x.clamp(hx + 0.002, shelf.width - hx - 0.002);
-            let y = uniform(rng, hy + 0.005, (shelf.depth * 0.6).max(2.0 * hy + 0.01) - hy);
+            let y = uniform(
+                rng,
+                hy + 0.005,
+                (shelf.depth * 0.6).max(2.0 * hy + 0.01) - hy,
+            );
             let foot_lo = Point3::new(x - hx, y - hy, 0.0);
             let foot_hi = Point3::new(x + hx, y + hy, 0.0);
             let bottom = support_height(&out, &foot_lo, &foot_hi) + DROP_GAP;
@@ -340,12 +350,7 @@ fn stacked(
 fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
     // A normalised 4D Gaussian is uniform on the rotation group.
     loop {
-        let q = Quaternion::new(
-            gaussian(rng),
-            gaussian(rng),
-            gaussian(rng),
-            gaussian(rng),
-        );
+        let q = Quaternion::new(gaussian(rng), gaussian(rng), gaussian(rng), gaussian(rng));
         if q.norm() > 1e-6 {
             return UnitQuaternion::from_quaternion(q);
         }
@@ -432,7 +437,11 @@ mod tests {
     #[test]
     fn layouts_fit_the_shelf_without_overlap() {
         let shelf = Shelf::default();
-        for arrangement in [Arrangement::Shelved, Arrangement::Stacked, Arrangement::Random] {
+        for arrangement in [
+            Arrangement::Shelved,
+            Arrangement::Stacked,
+            Arrangement::Random,
+        ] {
             let mut rng = ChaCha8Rng::seed_from_u64(11);
             let mut fitted = 0;
             for _ in 0..20 {
@@ -453,14 +462,25 @@ mod tests {
                 }
             }
             // Random drops sometimes bounce a box out of the open front; generate() retries.
-            let need = if arrangement == Arrangement::Random { 5 } else { 10 };
-            assert!(fitted >= need, "{arrangement}: only {fitted} of 20 layouts fitted");
+            let need = if arrangement == Arrangement::Random {
+                5
+            } else {
+                10
+            };
+            assert!(
+                fitted >= need,
+                "{arrangement}: only {fitted} of 20 layouts fitted"
+            );
         }
     }
 
     #[test]
     fn every_arrangement_generates() {
-        for arrangement in [Arrangement::Shelved, Arrangement::Stacked, Arrangement::Random] {
+        for arrangement in [
+            Arrangement::Shelved,
+            Arrangement::Stacked,
+            Arrangement::Random,
+        ] {
             let scene = generate(&opts(arrangement, 6, 5)).unwrap();
             assert_eq!(scene.objects.len(), 6);
             assert_eq!(scene.metadata["arrangement"], json!(arrangement.name()));
@@ -472,7 +492,8 @@ mod tests {
         for seed in [2, 3, 4] {
             let scene = generate(&opts(Arrangement::Stacked, 8, seed)).unwrap();
             let boxes = scene.boxes();
-            let mut twin = crate::sim::PhysicsTwin::new(&scene.shelf, &boxes, &SimParams::default());
+            let mut twin =
+                crate::sim::PhysicsTwin::new(&scene.shelf, &boxes, &SimParams::default());
             twin.run_for(2.0);
             for m in crate::sim::motions(&boxes, &twin.boxes()) {
                 assert!(m.displacement < 0.001, "seed {seed}: {m:?}");
@@ -484,7 +505,10 @@ mod tests {
     fn same_seed_same_scene_other_seed_other_scene() {
         let a = generate(&opts(Arrangement::Random, 7, 9)).unwrap();
         assert_eq!(a, generate(&opts(Arrangement::Random, 7, 9)).unwrap());
-        assert_ne!(a.objects, generate(&opts(Arrangement::Random, 7, 10)).unwrap().objects);
+        assert_ne!(
+            a.objects,
+            generate(&opts(Arrangement::Random, 7, 10)).unwrap().objects
+        );
     }
 
     #[test]
