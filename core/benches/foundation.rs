@@ -1,7 +1,8 @@
-//! The foundation's hot paths: settling a scene, one removal simulation, rendering.
+//! The foundation's hot paths: settling a scene, one removal simulation, rendering (with the
+//! ray-casting reference renderer as its peer).
 //! Run with `cargo bench -p cairn-core --bench foundation`.
 
-use cairn_core::render::render;
+use cairn_core::render::{raycast, render};
 use cairn_core::scene::{Camera, Shelf};
 use cairn_core::sim::{PhysicsTwin, SimParams, simulate_removal};
 use cairn_core::synth::generate::{Arrangement, GenerateOptions, layout};
@@ -47,6 +48,10 @@ fn foundation(c: &mut Criterion) {
         let camera = Camera::default_for(&shelf, w, h);
         c.bench_function(&format!("render {w}x{h}, 10 boxes"), |b| {
             b.iter(|| render(&camera, &shelf, &settled))
+        });
+        // The peer: one parry ray cast per pixel.
+        c.bench_function(&format!("raycast {w}x{h}, 10 boxes"), |b| {
+            b.iter(|| raycast(&camera, &shelf, &settled))
         });
     }
 }

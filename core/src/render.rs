@@ -343,6 +343,70 @@ fn draw_triangle(
     }
 }
 
+/// A reference renderer that casts one ray per pixel with parry: slow and simple, kept to check
+/// the rasteriser against and as its peer in benchmarks. Returns depth and instance masks.
+pub fn raycast(
+    camera: &Camera,
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+) -> (DepthImage, LabelImage) {
+    use nalgebra::{Isometry3, Vector3};
+    use parry3d::query::{Ray, RayCast};
+    use parry3d::shape::Cuboid;
+
+    // Shelf surfaces as slabs too thin to show their edges, each with its inner face on the
+    // interior's boundary.
+    const SKIN: f64 = 1e-5;
+    let (w, d, h) = (shelf.width, shelf.depth, shelf.height);
+    let slab = |lo: Vector3<f64>, hi: Vector3<f64>| {
+        OrientedBox::axis_aligned(Point3::from((lo + hi) * 0.5), hi - lo)
+    };
+    let walls = [
+        slab(Vector3::new(0.0, 0.0, -SKIN), Vector3::new(w, d, 0.0)),
+        slab(Vector3::new(0.0, d, 0.0), Vector3::new(w, d + SKIN, h)),
+        slab(Vector3::new(-SKIN, 0.0, 0.0), Vector3::new(0.0, d, h)),
+        slab(Vector3::new(w, 0.0, 0.0), Vector3::new(w + SKIN, d, h)),
+        slab(Vector3::new(0.0, 0.0, h), Vector3::new(w, d, h + SKIN)),
+    ];
+    let world_to_camera = camera.pose.inverse();
+    let shapes: Vec<(ObjectId, Isometry3<f32>, Cuboid)> = walls
+        .iter()
+        .map(|b| (0, b))
+        .chain(boxes.iter().map(|(id, b)| (*id, b)))
+        .map(|(id, b)| {
+            let pose: Isometry3<f32> = (world_to_camera * b.pose()).cast();
+            (id, pose, Cuboid::new(b.half_extents().cast()))
+        })
+        .collect();
+    let k = &camera.intrinsics;
+    let mut depth = DepthImage::new(camera.width, camera.height);
+    let mut masks = LabelImage::new(camera.width, camera.height);
+    for v in 0..camera.height {
+        for u in 0..camera.width {
+            // With a unit z component, the time of impact is the optical-axis depth.
+            let dir = nalgebra::Vector3::new(
+                ((f64::from(u) - k.cx) / k.fx) as f32,
+                ((f64::from(v) - k.cy) / k.fy) as f32,
+                1.0,
+            );
+            let ray = Ray::new(nalgebra::Point3::origin(), dir);
+            let mut best: Option<(f32, ObjectId)> = None;
+            for (id, pose, shape) in &shapes {
+                if let Some(t) = shape.cast_ray(pose, &ray, f32::MAX, false)
+                    && best.is_none_or(|(bt, _)| t < bt)
+                {
+                    best = Some((t, *id));
+                }
+            }
+            if let Some((t, id)) = best {
+                depth.put_pixel(u, v, Luma([t]));
+                masks.put_pixel(u, v, Luma([id]));
+            }
+        }
+    }
+    (depth, masks)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -417,6 +481,43 @@ mod tests {
         let mean_abs = total_err / f64::from(n);
         // Mean absolute error of a Gaussian is sigma * 0.8; sigma is 1.2 to 1.3 mm here.
         assert!(mean_abs > 0.0007 && mean_abs < 0.0013, "{mean_abs}");
+    }
+
+    #[test]
+    fn rasteriser_agrees_with_ray_casting() {
+        let shelf = Shelf::default();
+        let cam = Camera::default_for(&shelf, 160, 120);
+        let boxes = [
+            (1, cube_at(0.1, 0.1, 0.05, 0.1)),
+            (
+                2,
+                OrientedBox::new(
+                    Point3::new(0.22, 0.15, 0.12),
+                    Vector3::new(0.12, 0.06, 0.04),
+                    crate::scene::rotation_from_euler_xyz_degrees([10.0, 25.0, -30.0]),
+                ),
+            ),
+            (3, cube_at(0.25, 0.08, 0.035, 0.07)),
+        ];
+        let raster = render(&cam, &shelf, &boxes);
+        let (depth, masks) = raycast(&cam, &shelf, &boxes);
+        let total = masks.len();
+        let same_id = masks
+            .pixels()
+            .zip(raster.masks.pixels())
+            .filter(|(a, b)| a == b)
+            .count();
+        // Only pixels whose centre lies on an edge may differ.
+        assert!(same_id * 1000 >= total * 995, "{same_id} of {total} ids agree");
+        for ((a, b), (ia, ib)) in depth
+            .pixels()
+            .zip(raster.depth.pixels())
+            .zip(masks.pixels().zip(raster.masks.pixels()))
+        {
+            if ia == ib && a.0[0] > 0.0 {
+                assert!((a.0[0] - b.0[0]).abs() < 1e-4, "{} vs {}", a.0[0], b.0[0]);
+            }
+        }
     }
 
     #[test]

@@ -101,6 +101,8 @@ pub const MAX_OBJECTS: usize = 12;
 const MAX_ATTEMPTS: usize = 40;
 /// Smallest visible share of the image an object needs, so every object can be seen and picked.
 const MIN_VISIBLE_FRACTION: f64 = 0.0004;
+/// Spots tried for each box of a stacked layout.
+const STACK_CANDIDATES: usize = 32;
 /// Gap left between a placed box and what is under it, metres.
 const DROP_GAP: f64 = 0.001;
 
@@ -228,54 +230,111 @@ fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// Where a leaning book would rest on what stands to its left: the top-right corner of that
+/// neighbour (the shelf's left wall for the first in a row) and the slope of its right face
+/// (dx/dz, 0 for an upright one).
+#[derive(Debug, Clone, Copy)]
+struct LeftNeighbour {
+    x: f64,
+    z: f64,
+    slope: f64,
+}
+
+/// Clearance left between a leaning box and what it will lean on, metres.
+const LEAN_CLEARANCE: f64 = 0.0005;
+
 fn shelved(
     shelf: &Shelf,
     types: &[BoxType],
     messy: &[bool],
     rng: &mut ChaCha8Rng,
 ) -> Option<Vec<(BoxType, OrientedBox)>> {
-    // Standing like books: thinnest extent along x, longest up. Shorter boxes go in front so the
-    // row behind shows over them.
+    // Standing like books: thinnest extent (t) along x, longest (h) up. Shorter boxes go in front
+    // so the row behind shows over them. The row is laid out from the left with every leaning
+    // box leaning left onto its neighbour; a scene that leans right is the mirror image.
     let mut order: Vec<usize> = (0..types.len()).collect();
     order.sort_by(|a, b| types[*a].extents[0].total_cmp(&types[*b].extents[0]));
-    let lean_sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    let lean_right = rng.random_bool(0.5);
+    let wall = LeftNeighbour {
+        x: 0.0,
+        z: shelf.height,
+        slope: 0.0,
+    };
     let mut out = Vec::with_capacity(types.len());
     let mut cursor_x = uniform(rng, 0.002, 0.02);
+    let mut left = wall;
     let mut row_front = uniform(rng, 0.005, 0.03);
     let mut row_back: f64 = row_front;
+    let mut row_started = false;
     for i in order {
         let e = types[i].extents;
-        let rotation = if messy[i] {
-            // Leaning about the y axis, all the same way (paper 001's C^l / C^r), past the angle
-            // at which the box would stand back up, so that it comes to rest on its neighbour.
-            let tipping = (e[2] / e[0]).atan();
-            let angle = (tipping + uniform(rng, 0.05, 0.2)).min(0.7);
-            UnitQuaternion::from_euler_angles(0.0, lean_sign * angle, 0.0)
-        } else {
-            UnitQuaternion::identity()
-        };
-        let standing = [e[2], e[1], e[0]];
-        let mut b = placed(standing, rotation, 0.0, 0.0, DROP_GAP);
-        let (lo, hi) = b.aabb();
-        let (width, depth) = (hi.x - lo.x, hi.y - lo.y);
-        if cursor_x + width > shelf.width - 0.002 {
-            // Next row behind this one.
-            cursor_x = uniform(rng, 0.002, 0.02);
-            row_front = row_back + uniform(rng, 0.005, 0.02);
+        let (h, depth, t) = (e[0], e[1], e[2]);
+        // Leaning past the angle at which the box would stand back up, so that it comes to rest
+        // on its neighbour (paper 001's C^l / C^r).
+        let lean = messy[i].then(|| ((t / h).atan() + uniform(rng, 0.03, 0.15)).min(0.6));
+        for new_row in [false, true] {
+            if new_row {
+                if !row_started {
+                    return None;
+                }
+                cursor_x = uniform(rng, 0.002, 0.02);
+                left = wall;
+                row_front = row_back + uniform(rng, 0.005, 0.02);
+                row_started = false;
+            }
+            let (centre_x, rotation, right_edge, top) = match lean {
+                None => {
+                    let top = LeftNeighbour {
+                        x: cursor_x + t,
+                        z: h,
+                        slope: 0.0,
+                    };
+                    (cursor_x + t / 2.0, UnitQuaternion::identity(), cursor_x + t, top)
+                }
+                Some(theta) => {
+                    let (sin, cos) = theta.sin_cos();
+                    // The pivot is the bottom-left edge; the left face rises at slope tan(theta).
+                    let pivot = if h * cos >= left.z {
+                        left.x + left.z * theta.tan()
+                    } else {
+                        left.x + (left.z - h * cos) * left.slope + h * sin
+                    } + LEAN_CLEARANCE;
+                    let pivot = pivot.max(cursor_x);
+                    // Box axes in the x-z plane: across = (cos, sin), up = (-sin, cos).
+                    let centre = pivot + t / 2.0 * cos - h / 2.0 * sin;
+                    let top = LeftNeighbour {
+                        x: pivot + t * cos - h * sin,
+                        z: t * sin + h * cos,
+                        slope: theta.tan(),
+                    };
+                    let rotation = UnitQuaternion::from_euler_angles(0.0, -theta, 0.0);
+                    (centre, rotation, pivot + t * cos, top)
+                }
+            };
+            if right_edge > shelf.width - 0.002 {
+                continue;
+            }
+            if row_front + depth > shelf.depth - 0.002 {
+                return None;
+            }
+            let mut b = placed([t, depth, h], rotation, 0.0, row_front + depth / 2.0, DROP_GAP);
+            b.center.x = centre_x;
+            out.push((types[i], b));
+            row_back = row_back.max(row_front + depth);
+            cursor_x = right_edge + uniform(rng, 0.002, 0.025);
+            left = top;
+            row_started = true;
+            break;
         }
-        if cursor_x + width > shelf.width - 0.002 || row_front + depth > shelf.depth - 0.002 {
+        if !row_started {
             return None;
         }
-        b = placed(
-            standing,
-            rotation,
-            cursor_x + width / 2.0,
-            row_front + depth / 2.0,
-            DROP_GAP,
-        );
-        row_back = row_back.max(row_front + depth);
-        cursor_x += width + uniform(rng, 0.002, 0.025);
-        out.push((types[i], b));
+    }
+    if lean_right {
+        for (_, b) in &mut out {
+            b.center.x = shelf.width - b.center.x;
+            b.rotation = b.rotation.inverse();
+        }
     }
     Some(out)
 }
@@ -309,15 +368,17 @@ fn stacked(
         } else {
             UnitQuaternion::identity()
         };
-        let mut done = false;
-        for _ in 0..20 {
-            let probe = placed(e, rotation, 0.0, 0.0, 0.0);
-            let (lo, hi) = probe.aabb();
-            let (hx, hy, height) = ((hi.x - lo.x) / 2.0, (hi.y - lo.y) / 2.0, hi.z - lo.z);
-            if 2.0 * hx > shelf.width - 0.004 {
-                return None;
-            }
-            // Half the time aim at an existing box, so stacks grow; else anywhere on the floor.
+        let probe = placed(e, rotation, 0.0, 0.0, 0.0);
+        let (lo, hi) = probe.aabb();
+        let (hx, hy, height) = ((hi.x - lo.x) / 2.0, (hi.y - lo.y) / 2.0, hi.z - lo.z);
+        if 2.0 * hx > shelf.width - 0.004 {
+            return None;
+        }
+        // Draw candidate spots, half of them over an existing box so that stacks grow, and keep
+        // those that fit under the shelf's top. Taking the lowest half the time keeps the piles
+        // compact enough for ten boxes; the rest of the time any spot that fits will do.
+        let mut fitting: Vec<(f64, f64, f64)> = Vec::new();
+        for _ in 0..STACK_CANDIDATES {
             let x = if !out.is_empty() && rng.random_bool(0.5) {
                 let (_, under) = out[rng.random_range(0..out.len())];
                 under.center.x + uniform(rng, -0.25, 0.25) * under.size.x
@@ -325,24 +386,29 @@ fn stacked(
                 uniform(rng, hx, shelf.width - hx)
             };
             let x = x.clamp(hx + 0.002, shelf.width - hx - 0.002);
-            let y = uniform(
-                rng,
-                hy + 0.005,
-                (shelf.depth * 0.6).max(2.0 * hy + 0.01) - hy,
-            );
+            let y = uniform(rng, hy + 0.005, (shelf.depth * 0.8).max(2.0 * hy + 0.01) - hy);
             let foot_lo = Point3::new(x - hx, y - hy, 0.0);
             let foot_hi = Point3::new(x + hx, y + hy, 0.0);
             let bottom = support_height(&out, &foot_lo, &foot_hi) + DROP_GAP;
-            if bottom + height > shelf.height - 0.005 {
-                continue;
+            if bottom + height <= shelf.height - 0.005 {
+                fitting.push((x, y, bottom));
             }
-            out.push((*ty, placed(e, rotation, x, y, bottom)));
-            done = true;
-            break;
         }
-        if !done {
+        if fitting.is_empty() {
             return None;
         }
+        let pick = if rng.random_bool(0.5) {
+            fitting
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.2.total_cmp(&b.1.2))
+                .map(|(k, _)| k)
+                .unwrap_or(0)
+        } else {
+            rng.random_range(0..fitting.len())
+        };
+        let (x, y, bottom) = fitting[pick];
+        out.push((*ty, placed(e, rotation, x, y, bottom)));
     }
     Some(out)
 }
