@@ -373,10 +373,7 @@ pub fn raycast(
         .iter()
         .map(|b| (0, b))
         .chain(boxes.iter().map(|(id, b)| (*id, b)))
-        .map(|(id, b)| {
-            let pose: Isometry3<f32> = (world_to_camera * b.pose()).cast();
-            (id, pose, Cuboid::new(b.half_extents().cast()))
-        })
+        .map(|(id, b)| (id, b.pose_f32(&world_to_camera), b.cuboid()))
         .collect();
     let k = &camera.intrinsics;
     let mut depth = DepthImage::new(camera.width, camera.height);

@@ -184,3 +184,82 @@ fn sample_scenes_show_the_papers_situations() {
         "the leaning box rests on its neighbour: {row:?}"
     );
 }
+
+#[test]
+fn noise_changes_depth_but_not_masks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let boxes = root().join("scenes/two-on-target/boxes.json");
+    let clean = tmp.path().join("clean");
+    let noisy = tmp.path().join("noisy");
+    for (out, extra) in [(&clean, None), (&noisy, Some("5"))] {
+        let mut args = vec![
+            "build",
+            "--boxes",
+            boxes.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(seed) = extra {
+            args.extend(["--noise", seed]);
+        }
+        cairn_ok(&args);
+    }
+    let read = |p: &Path| std::fs::read(p).unwrap();
+    assert_eq!(read(&clean.join("masks.png")), read(&noisy.join("masks.png")));
+    assert_ne!(read(&clean.join("depth.png")), read(&noisy.join("depth.png")));
+    assert_eq!(inspect(&noisy)["metadata"]["noise_seed"], 5);
+}
+
+#[test]
+fn no_settle_keeps_the_given_poses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let boxes = tmp.path().join("boxes.json");
+    // Floating in mid-air: settling would drop it to the floor.
+    std::fs::write(
+        &boxes,
+        r#"{"boxes": [{"id": 1, "size": [80, 80, 80], "center": [165, 140, 150], "rotation": [0, 0, 30]}]}"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("scene");
+    cairn_ok(&[
+        "build",
+        "--boxes",
+        boxes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-settle",
+    ]);
+    let b = &inspect(&out)["objects"][0]["box3d"];
+    assert_eq!(b["center"], serde_json::json!([165.0, 140.0, 150.0]));
+    assert_eq!(b["rotation"], serde_json::json!([0.0, 0.0, 30.0]));
+}
+
+#[test]
+fn bad_arguments_get_one_error_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("scene");
+    let msg = cairn_err(&[
+        "generate",
+        "--arrangement",
+        "heap",
+        "--objects",
+        "5",
+        "--seed",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("unknown arrangement 'heap'"), "{msg}");
+    let msg = cairn_err(&[
+        "generate",
+        "--arrangement",
+        "stacked",
+        "--objects",
+        "0",
+        "--seed",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("--objects must be between 1 and 12"), "{msg}");
+}

@@ -1,6 +1,8 @@
-//! Oriented boxes and the one Euler convention Cairn speaks in files.
+//! Oriented boxes, the one Euler convention Cairn speaks in files, and the one place where Cairn's
+//! f64 geometry meets the f32 of parry and rapier (same nalgebra, other scalar).
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d::shape::Cuboid;
 
 /// A rectangular object: centre and full size in metres, orientation in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +63,28 @@ impl OrientedBox {
 
     pub fn volume(&self) -> f64 {
         self.size.x * self.size.y * self.size.z
+    }
+
+    /// The box as a parry shape, centred on its own origin.
+    pub fn cuboid(&self) -> Cuboid {
+        Cuboid::new(self.half_extents().cast())
+    }
+
+    /// Box-to-`frame` transform in parry's and rapier's f32, where `frame` maps world to the
+    /// wanted frame (identity for the world itself).
+    pub fn pose_f32(&self, frame: &Isometry3<f64>) -> Isometry3<f32> {
+        (frame * self.pose()).cast()
+    }
+
+    /// A box of this size at an f32 pose from parry or rapier.
+    pub fn with_pose_f32(&self, pose: &Isometry3<f32>) -> Self {
+        let p = pose.cast::<f64>();
+        // Renormalise: an f32 quaternion widened to f64 is unit only to f32 precision.
+        Self::new(
+            Point3::from(p.translation.vector),
+            self.size,
+            UnitQuaternion::new_normalize(p.rotation.into_inner()),
+        )
     }
 }
 

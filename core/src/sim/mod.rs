@@ -1,12 +1,11 @@
 //! The physics twin: the scene's boxes in a rapier world with the shelf (floor, back wall, side
 //! walls, top) as fixed colliders, open at the front.
 //!
-//! This is the one place where Cairn's f64 nalgebra geometry meets rapier's f32 (same nalgebra,
-//! other scalar): [`to_rapier`] and [`from_rapier`] are the only conversions.
+//! Poses cross between Cairn's f64 and rapier's f32 through `OrientedBox` only.
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use rapier3d::prelude::*;
 
 use crate::scene::{ObjectId, OrientedBox, Shelf};
@@ -96,7 +95,8 @@ pub struct PhysicsTwin {
     impulse_joints: ImpulseJointSet,
     multibody_joints: MultibodyJointSet,
     ccd: CCDSolver,
-    objects: BTreeMap<ObjectId, (RigidBodyHandle, Vector3<f64>)>,
+    /// Each object's body and the box it was made from (for its size).
+    objects: BTreeMap<ObjectId, (RigidBodyHandle, OrientedBox)>,
     steps: usize,
 }
 
@@ -194,19 +194,18 @@ impl PhysicsTwin {
         // No sleeping: rapier's sleep threshold would freeze a box that is still slowly tipping,
         // and a dozen bodies cost little to keep awake.
         let body = RigidBodyBuilder::dynamic()
-            .pose(to_rapier(&b.pose()))
+            .pose(b.pose_f32(&Isometry3::identity()))
             .can_sleep(false)
             .build();
         let handle = self.bodies.insert(body);
-        let h = b.half_extents().cast::<f32>();
-        let collider = ColliderBuilder::cuboid(h.x, h.y, h.z)
+        let collider = ColliderBuilder::new(SharedShape::new(b.cuboid()))
             .friction(self.params.friction)
             .restitution(self.params.restitution)
             .density(self.params.density)
             .build();
         self.colliders
             .insert_with_parent(collider, handle, &mut self.bodies);
-        self.objects.insert(id, (handle, b.size));
+        self.objects.insert(id, (handle, *b));
     }
 
     /// Takes an object out of the world; false when there was none with that id.
@@ -294,10 +293,9 @@ impl PhysicsTwin {
 
     /// Current pose of one object.
     pub fn box_of(&self, id: ObjectId) -> Option<OrientedBox> {
-        self.objects.get(&id).map(|(h, size)| {
-            let pose = from_rapier(self.bodies[*h].position());
-            OrientedBox::new(Point3::from(pose.translation.vector), *size, pose.rotation)
-        })
+        self.objects
+            .get(&id)
+            .map(|(h, b)| b.with_pose_f32(self.bodies[*h].position()))
     }
 
     /// Current poses of all objects, in id order.
@@ -372,22 +370,10 @@ pub fn simulate_removal(
     }
 }
 
-fn to_rapier(pose: &Isometry3<f64>) -> Isometry<Real> {
-    pose.cast::<f32>()
-}
-
-fn from_rapier(pose: &Isometry<Real>) -> Isometry3<f64> {
-    let p = pose.cast::<f64>();
-    // Renormalise: an f32 quaternion widened to f64 is unit only to f32 precision.
-    Isometry3::from_parts(
-        Translation3::from(p.translation.vector),
-        UnitQuaternion::new_normalize(p.rotation.into_inner()),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
 
     fn column(n: usize) -> Vec<(ObjectId, OrientedBox)> {
         (0..n)

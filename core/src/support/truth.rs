@@ -6,9 +6,8 @@
 //! keeps only direct support: in a column of three, pulling the bottom box moves the top one too,
 //! but only the middle box holds the top one up.
 
-use nalgebra::Vector3;
+use nalgebra::Isometry3;
 use parry3d::query;
-use parry3d::shape::Cuboid;
 use rayon::prelude::*;
 
 use crate::scene::{ObjectId, OrientedBox, Provenance, Shelf, SupportRelation};
@@ -37,18 +36,11 @@ impl Default for GroundTruthParams {
 
 /// Whether two boxes are within `tolerance` metres of each other (or overlap).
 pub fn touching(a: &OrientedBox, b: &OrientedBox, tolerance: f64) -> bool {
-    let shape = |o: &OrientedBox| {
-        let h: Vector3<f32> = o.half_extents().cast();
-        Cuboid::new(h)
-    };
+    let world = Isometry3::identity();
     // Cuboid-cuboid distance is always supported; a failure would be a parry bug, and treating
     // it as "not touching" errs on the side of fewer relations.
-    query::distance(&o_pose(a), &shape(a), &o_pose(b), &shape(b))
+    query::distance(&a.pose_f32(&world), &a.cuboid(), &b.pose_f32(&world), &b.cuboid())
         .is_ok_and(|d| f64::from(d) <= tolerance)
-}
-
-fn o_pose(b: &OrientedBox) -> nalgebra::Isometry3<f32> {
-    b.pose().cast()
 }
 
 /// The ground-truth relations of an arrangement, sorted by (supporter, supported). One removal
@@ -95,7 +87,7 @@ pub fn ground_truth(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Point3;
+    use nalgebra::{Point3, Vector3};
 
     fn settled(boxes: &[(ObjectId, OrientedBox)]) -> Vec<(ObjectId, OrientedBox)> {
         let mut twin = PhysicsTwin::new(&Shelf::default(), boxes, &SimParams::default());
