@@ -505,7 +505,10 @@ mod tests {
             .filter(|(a, b)| a == b)
             .count();
         // Only pixels whose centre lies on an edge may differ.
-        assert!(same_id * 1000 >= total * 995, "{same_id} of {total} ids agree");
+        assert!(
+            same_id * 1000 >= total * 995,
+            "{same_id} of {total} ids agree"
+        );
         for ((a, b), (ia, ib)) in depth
             .pixels()
             .zip(raster.depth.pixels())

@@ -205,8 +205,14 @@ fn noise_changes_depth_but_not_masks() {
         cairn_ok(&args);
     }
     let read = |p: &Path| std::fs::read(p).unwrap();
-    assert_eq!(read(&clean.join("masks.png")), read(&noisy.join("masks.png")));
-    assert_ne!(read(&clean.join("depth.png")), read(&noisy.join("depth.png")));
+    assert_eq!(
+        read(&clean.join("masks.png")),
+        read(&noisy.join("masks.png"))
+    );
+    assert_ne!(
+        read(&clean.join("depth.png")),
+        read(&noisy.join("depth.png"))
+    );
     assert_eq!(inspect(&noisy)["metadata"]["noise_seed"], 5);
 }
 

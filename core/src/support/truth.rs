@@ -39,8 +39,13 @@ pub fn touching(a: &OrientedBox, b: &OrientedBox, tolerance: f64) -> bool {
     let world = Isometry3::identity();
     // Cuboid-cuboid distance is always supported; a failure would be a parry bug, and treating
     // it as "not touching" errs on the side of fewer relations.
-    query::distance(&a.pose_f32(&world), &a.cuboid(), &b.pose_f32(&world), &b.cuboid())
-        .is_ok_and(|d| f64::from(d) <= tolerance)
+    query::distance(
+        &a.pose_f32(&world),
+        &a.cuboid(),
+        &b.pose_f32(&world),
+        &b.cuboid(),
+    )
+    .is_ok_and(|d| f64::from(d) <= tolerance)
 }
 
 /// The ground-truth relations of an arrangement, sorted by (supporter, supported). One removal

@@ -3,7 +3,8 @@
 
 use std::fmt;
 
-use nalgebra::{Point3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Quaternion, UnitQuaternion, Vector3};
+use parry3d::query::{self, ShapeCastOptions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
@@ -289,7 +290,12 @@ fn shelved(
                         z: h,
                         slope: 0.0,
                     };
-                    (cursor_x + t / 2.0, UnitQuaternion::identity(), cursor_x + t, top)
+                    (
+                        cursor_x + t / 2.0,
+                        UnitQuaternion::identity(),
+                        cursor_x + t,
+                        top,
+                    )
                 }
                 Some(theta) => {
                     let (sin, cos) = theta.sin_cos();
@@ -317,7 +323,13 @@ fn shelved(
             if row_front + depth > shelf.depth - 0.002 {
                 return None;
             }
-            let mut b = placed([t, depth, h], rotation, 0.0, row_front + depth / 2.0, DROP_GAP);
+            let mut b = placed(
+                [t, depth, h],
+                rotation,
+                0.0,
+                row_front + depth / 2.0,
+                DROP_GAP,
+            );
             b.center.x = centre_x;
             out.push((types[i], b));
             row_back = row_back.max(row_front + depth);
@@ -339,14 +351,35 @@ fn shelved(
     Some(out)
 }
 
-/// Top of what lies under a footprint, from the placed boxes' AABBs.
-fn support_height(placed: &[(BoxType, OrientedBox)], lo: &Point3<f64>, hi: &Point3<f64>) -> f64 {
-    placed
+/// How low a box can be dropped straight down onto the floor or the boxes already placed: the
+/// height of its lowest point after a shape cast from above the shelf. Exact for any pose, where
+/// a height map of bounding boxes would leave tilted boxes hovering.
+fn drop_bottom(shelf: &Shelf, placed: &[(BoxType, OrientedBox)], b: &OrientedBox) -> f64 {
+    let start_height = shelf.height + 0.01;
+    let mut start = *b;
+    start.center.z += start_height - b.aabb().0.z;
+    let world = Isometry3::identity();
+    let down = Vector3::new(0.0, 0.0, -1.0);
+    let options = ShapeCastOptions::with_max_time_of_impact(start_height as f32);
+    let (pose, shape) = (start.pose_f32(&world), start.cuboid());
+    let fall = placed
         .iter()
-        .map(|(_, b)| b.aabb())
-        .filter(|(l, h)| l.x < hi.x && h.x > lo.x && l.y < hi.y && h.y > lo.y)
-        .map(|(_, h)| h.z)
-        .fold(0.0, f64::max)
+        .filter_map(|(_, other)| {
+            query::cast_shapes(
+                &pose,
+                &down,
+                &shape,
+                &other.pose_f32(&world),
+                &Vector3::zeros(),
+                &other.cuboid(),
+                options,
+            )
+            .ok()
+            .flatten()
+            .map(|hit| f64::from(hit.time_of_impact))
+        })
+        .fold(start_height, f64::min);
+    start_height - fall
 }
 
 fn stacked(
@@ -386,10 +419,12 @@ fn stacked(
                 uniform(rng, hx, shelf.width - hx)
             };
             let x = x.clamp(hx + 0.002, shelf.width - hx - 0.002);
-            let y = uniform(rng, hy + 0.005, (shelf.depth * 0.8).max(2.0 * hy + 0.01) - hy);
-            let foot_lo = Point3::new(x - hx, y - hy, 0.0);
-            let foot_hi = Point3::new(x + hx, y + hy, 0.0);
-            let bottom = support_height(&out, &foot_lo, &foot_hi) + DROP_GAP;
+            let y = uniform(
+                rng,
+                hy + 0.005,
+                (shelf.depth * 0.8).max(2.0 * hy + 0.01) - hy,
+            );
+            let bottom = drop_bottom(shelf, &out, &placed(e, rotation, x, y, 0.0)) + DROP_GAP;
             if bottom + height <= shelf.height - 0.005 {
                 fitting.push((x, y, bottom));
             }
@@ -454,9 +489,8 @@ fn random(
             let x = uniform(rng, hx + 0.002, shelf.width - hx - 0.002);
             // Keep drops back from the open front, so that few bounce out.
             let y = uniform(rng, hy + 0.05, shelf.depth - hy - 0.002);
-            let foot_lo = Point3::new(x - hx, y - hy, 0.0);
-            let foot_hi = Point3::new(x + hx, y + hy, 0.0);
-            let bottom = support_height(&dropped, &foot_lo, &foot_hi) + uniform(rng, 0.005, 0.06);
+            let bottom = drop_bottom(shelf, &dropped, &placed(ty.extents, rotation, x, y, 0.0))
+                + uniform(rng, 0.005, 0.06);
             if bottom + height > shelf.height - 0.005 {
                 continue;
             }
@@ -595,6 +629,29 @@ mod tests {
     fn stacked_scenes_have_support() {
         let scene = generate(&opts(Arrangement::Stacked, 8, 2)).unwrap();
         assert!(!scene.support.is_empty());
+    }
+
+    #[test]
+    fn drops_land_on_what_is_below() {
+        let shelf = Shelf::default();
+        let cube = BOX_TYPES[4];
+        let under = placed(cube.extents, UnitQuaternion::identity(), 0.1, 0.1, 0.0);
+        let pile = [(cube, under)];
+        let over = placed(cube.extents, UnitQuaternion::identity(), 0.12, 0.1, 0.0);
+        assert!((drop_bottom(&shelf, &pile, &over) - 0.07).abs() < 1e-5);
+        let beside = placed(cube.extents, UnitQuaternion::identity(), 0.2, 0.1, 0.0);
+        assert!(drop_bottom(&shelf, &pile, &beside).abs() < 1e-5);
+        // A box turned 45 degrees about x over the cube's edge lands on the edge, lower than its
+        // bounding box would suggest.
+        let tilted = placed(
+            cube.extents,
+            UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_4, 0.0, 0.0),
+            0.1,
+            0.1,
+            0.0,
+        );
+        let bottom = drop_bottom(&shelf, &pile, &tilted);
+        assert!((bottom - 0.07).abs() < 1e-5, "{bottom}");
     }
 
     #[test]
