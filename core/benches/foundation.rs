@@ -5,6 +5,7 @@
 use cairn_core::render::{raycast, render};
 use cairn_core::scene::{Camera, Shelf};
 use cairn_core::sim::{PhysicsTwin, SimParams, simulate_removal};
+use cairn_core::support::{GroundTruthParams, ground_truth};
 use cairn_core::synth::generate::{Arrangement, GenerateOptions, layout};
 use cairn_core::synth::{BuildOptions, generate};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -43,6 +44,11 @@ fn foundation(c: &mut Criterion) {
     });
     c.bench_function("removal simulation, 10 boxes", |b| {
         b.iter(|| simulate_removal(&shelf, &settled, target, &params))
+    });
+    // Every removal of the scene (one per object, on all cores), as `cairn build` runs it.
+    let truth = GroundTruthParams::default();
+    c.bench_function("ground truth, 10 boxes", |b| {
+        b.iter(|| ground_truth(&shelf, &settled, &truth))
     });
     for (w, h) in [(640, 480), (256, 256)] {
         let camera = Camera::default_for(&shelf, w, h);
