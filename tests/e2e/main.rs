@@ -14,19 +14,27 @@ pub fn cairn(args: &[&str]) -> Output {
 
 /// Runs cairn, asserts success, returns stdout.
 pub fn cairn_ok(args: &[&str]) -> String {
-    let out = cairn(args);
+    succeeded(cairn(args))
+}
+
+/// Runs cairn, asserts failure with a one-line `error:` message, returns it.
+pub fn cairn_err(args: &[&str]) -> String {
+    failed(cairn(args))
+}
+
+/// Asserts that a run succeeded; returns its stdout.
+pub fn succeeded(out: Output) -> String {
     assert!(
         out.status.success(),
-        "cairn {args:?} failed: {}",
+        "cairn failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8(out.stdout).expect("utf-8 output")
 }
 
-/// Runs cairn, asserts failure with a one-line `error:` message, returns it.
-pub fn cairn_err(args: &[&str]) -> String {
-    let out = cairn(args);
-    assert!(!out.status.success(), "cairn {args:?} should fail");
+/// Asserts that a run failed with one `error:` line on stderr and no panic; returns the line.
+pub fn failed(out: Output) -> String {
+    assert!(!out.status.success(), "cairn should have failed");
     let stderr = String::from_utf8(out.stderr).expect("utf-8 output");
     let line = stderr.trim_end();
     assert!(line.starts_with("error: "), "{line}");

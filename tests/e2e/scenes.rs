@@ -1,6 +1,42 @@
 use std::path::Path;
 
-use crate::{cairn_err, cairn_ok, inspect, root};
+use crate::{cairn, cairn_err, cairn_ok, failed, inspect, root, succeeded};
+
+/// Writes BOXES.json text into `dir` and runs `cairn build` on it with extra flags; returns the
+/// scene folder and the command's output.
+fn build(
+    dir: &Path,
+    boxes_json: &str,
+    extra: &[&str],
+) -> (std::path::PathBuf, std::process::Output) {
+    let boxes = dir.join("boxes.json");
+    std::fs::write(&boxes, boxes_json).unwrap();
+    let out = dir.join("scene");
+    let mut args = vec![
+        "build",
+        "--boxes",
+        boxes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let output = cairn(&args);
+    (out, output)
+}
+
+fn support_pairs(scene: &serde_json::Value) -> Vec<(u64, u64)> {
+    scene["support"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["supporter"].as_u64().unwrap(),
+                r["supported"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
 
 fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files: Vec<_> = std::fs::read_dir(dir)
@@ -55,41 +91,19 @@ fn generate_each_arrangement_twice_gives_identical_files() {
 #[test]
 fn build_from_boxes_computes_ground_truth() {
     let tmp = tempfile::tempdir().unwrap();
-    let boxes = tmp.path().join("boxes.json");
-    std::fs::write(
-        &boxes,
+    let (out, run) = build(
+        tmp.path(),
         r#"{"shelf": {"width": 330, "depth": 280, "height": 330},
             "boxes": [
               {"id": 1, "size": [120, 80, 60], "center": [165, 120, 30], "label": "bottom"},
               {"id": 2, "size": [120, 80, 60], "center": [165, 120, 90.5], "label": "middle"},
               {"id": 3, "size": [120, 80, 60], "center": [165, 120, 151], "label": "top"}]}"#,
-    )
-    .unwrap();
-    let out = tmp.path().join("scene");
-    cairn_ok(&[
-        "build",
-        "--boxes",
-        boxes.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--width",
-        "320",
-        "--height",
-        "240",
-    ]);
+        &["--width", "320", "--height", "240"],
+    );
+    succeeded(run);
     let v = inspect(&out);
     assert_eq!(v["width"], 320);
-    let support: Vec<(u64, u64)> = v["support"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["supporter"].as_u64().unwrap(),
-                r["supported"].as_u64().unwrap(),
-            )
-        })
-        .collect();
+    let support = support_pairs(&v);
     assert_eq!(support, vec![(1, 2), (2, 3)]);
     assert_eq!(v["objects"][2]["label"], "top");
     let z = v["objects"][0]["box3d"]["center"][2].as_f64().unwrap();
@@ -103,20 +117,12 @@ fn build_from_boxes_computes_ground_truth() {
 #[test]
 fn bad_boxes_file_names_file_and_field() {
     let tmp = tempfile::tempdir().unwrap();
-    let boxes = tmp.path().join("boxes.json");
-    std::fs::write(
-        &boxes,
+    let (out, run) = build(
+        tmp.path(),
         r#"{"boxes": [{"id": 1, "size": [100, -5, 60], "center": [165, 120, 30]}]}"#,
-    )
-    .unwrap();
-    let out = tmp.path().join("scene");
-    let msg = cairn_err(&[
-        "build",
-        "--boxes",
-        boxes.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &[],
+    );
+    let msg = failed(run);
     assert!(msg.contains("boxes.json: boxes[0].size"), "{msg}");
     assert!(!out.exists(), "nothing written for bad input");
 }
@@ -219,22 +225,13 @@ fn noise_changes_depth_but_not_masks() {
 #[test]
 fn no_settle_keeps_the_given_poses() {
     let tmp = tempfile::tempdir().unwrap();
-    let boxes = tmp.path().join("boxes.json");
     // Floating in mid-air: settling would drop it to the floor.
-    std::fs::write(
-        &boxes,
+    let (out, run) = build(
+        tmp.path(),
         r#"{"boxes": [{"id": 1, "size": [80, 80, 80], "center": [165, 140, 150], "rotation": [0, 0, 30]}]}"#,
-    )
-    .unwrap();
-    let out = tmp.path().join("scene");
-    cairn_ok(&[
-        "build",
-        "--boxes",
-        boxes.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--no-settle",
-    ]);
+        &["--no-settle"],
+    );
+    succeeded(run);
     let b = &inspect(&out)["objects"][0]["box3d"];
     assert_eq!(b["center"], serde_json::json!([165.0, 140.0, 150.0]));
     assert_eq!(b["rotation"], serde_json::json!([0.0, 0.0, 30.0]));

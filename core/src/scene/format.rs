@@ -32,7 +32,7 @@ pub const RGB_FILE: &str = "rgb.png";
 /// Largest depth a 16-bit millimetre PNG can hold, metres.
 const MAX_DEPTH: f32 = 65.535;
 /// Largest image side Cairn accepts; guards against absurd sizes in a corrupt file.
-const MAX_IMAGE_SIDE: u32 = 16_384;
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
 
 /// One thing wrong with a scene: the file, the field within it, and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq)]

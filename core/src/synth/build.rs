@@ -6,6 +6,7 @@ use serde_json::json;
 
 use super::boxes::BoxesSpec;
 use crate::render::{NoiseModel, render_noisy};
+use crate::scene::format::MAX_IMAGE_SIDE;
 use crate::scene::{Camera, Object, ObjectId, OrientedBox, Scene, mask_boxes};
 use crate::sim::PhysicsTwin;
 use crate::support::{GroundTruthParams, ground_truth};
@@ -58,8 +59,6 @@ pub enum BuildError {
     #[error("image size {width}x{height} is out of range (1 to 16384 pixels a side)")]
     ImageSize { width: u32, height: u32 },
 }
-
-const MAX_IMAGE_SIDE: u32 = 16_384;
 
 /// Tolerance for "still inside the shelf" after settling, metres.
 const SHELF_SLACK: f64 = 0.005;
