@@ -5,6 +5,7 @@
 mod inspect;
 mod progress;
 mod scenes;
+mod support;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,6 +29,12 @@ enum Command {
     Build(scenes::BuildArgs),
     /// Generate a random scene in one of the papers' arrangements.
     Generate(scenes::GenerateArgs),
+    /// Infer support relations and a safe extraction order with a collapse predictor.
+    Support(support::SupportArgs),
+    /// Precision and recall of a predictor's relations against scenes' ground truth.
+    Eval(support::EvalArgs),
+    /// Write the collapse heatmap for pulling out one object.
+    Predict(support::PredictArgs),
     /// Show a scene's objects and ground-truth support relations.
     Inspect {
         /// Scene folder.
@@ -60,6 +67,9 @@ fn main() -> ExitCode {
         Command::Build(args) => scenes::build(&args),
         Command::Generate(args) => scenes::generate(&args),
         Command::Inspect { scene, json } => inspect::run(&scene, json),
+        Command::Support(args) => support::support(&args),
+        Command::Eval(args) => support::eval(&args),
+        Command::Predict(args) => support::predict(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@
 //! Data flows one way: scene -> perception -> collapse prediction -> support graph -> planner ->
 //! plan -> validation in the physics twin. See ARCHITECTURE.md for the map.
 
+pub mod collapse;
 pub mod io;
 pub mod render;
 pub mod scene;

@@ -1,6 +1,7 @@
 //! End-to-end tests: run the built `cairn` binary as a user or CI script would.
 
 mod scenes;
+mod support;
 
 use std::path::Path;
 use std::process::{Command, Output};

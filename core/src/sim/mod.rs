@@ -370,6 +370,36 @@ pub fn simulate_removal(
     }
 }
 
+/// The removal of each of `targets` from one arrangement, in the order given, run in parallel.
+///
+/// Motion is measured against a baseline run in which nothing is removed, so that an input that
+/// is not quite at rest does not count its own settling as the removal's doing. The result does
+/// not depend on the number of threads.
+pub fn removals(
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    targets: &[ObjectId],
+    params: &SimParams,
+) -> Vec<Removal> {
+    use rayon::prelude::*;
+    let mut baseline = PhysicsTwin::new(shelf, boxes, params);
+    baseline.settle();
+    let baseline = baseline.boxes();
+    targets
+        .par_iter()
+        .map(|target| {
+            let mut removal = simulate_removal(shelf, boxes, *target, params);
+            removal.motions = motions(&baseline, &removal.after);
+            removal
+        })
+        .collect()
+}
+
+/// The ids of an arrangement, for [`removals`] of every object.
+pub fn ids(boxes: &[(ObjectId, OrientedBox)]) -> Vec<ObjectId> {
+    boxes.iter().map(|(id, _)| *id).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

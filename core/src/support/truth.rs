@@ -8,10 +8,9 @@
 
 use nalgebra::Isometry3;
 use parry3d::query;
-use rayon::prelude::*;
 
 use crate::scene::{ObjectId, OrientedBox, Provenance, Shelf, SupportRelation};
-use crate::sim::{PhysicsTwin, SimParams, motions, simulate_removal};
+use crate::sim::{Removal, SimParams, ids, removals};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundTruthParams {
@@ -48,51 +47,56 @@ pub fn touching(a: &OrientedBox, b: &OrientedBox, tolerance: f64) -> bool {
     .is_ok_and(|d| f64::from(d) <= tolerance)
 }
 
-/// The ground-truth relations of an arrangement, sorted by (supporter, supported). One removal
-/// simulation per object, run in parallel; the result does not depend on thread count.
-///
-/// Motion is measured against a baseline run in which nothing is removed, so that an input that
-/// was not quite at rest (`cairn build --no-settle`) does not count its own settling as collapse.
+/// The ground-truth relations of an arrangement, sorted by (supporter, supported): one removal
+/// simulation per object ([`removals`]), motion measured against a run with nothing removed.
 pub fn ground_truth(
     shelf: &Shelf,
     boxes: &[(ObjectId, OrientedBox)],
     params: &GroundTruthParams,
 ) -> Vec<SupportRelation> {
-    let mut baseline = PhysicsTwin::new(shelf, boxes, &params.sim);
-    baseline.settle();
-    let baseline = baseline.boxes();
-    let per_target: Vec<Vec<SupportRelation>> = boxes
-        .par_iter()
-        .map(|(target, target_box)| {
-            let removal = simulate_removal(shelf, boxes, *target, &params.sim);
-            motions(&baseline, &removal.after)
-                .iter()
-                .filter(|m| m.displacement > params.displacement_threshold)
-                .filter(|m| {
-                    boxes.iter().any(|(id, b)| {
-                        *id == m.id && touching(target_box, b, params.contact_tolerance)
-                    })
-                })
-                .map(|m| SupportRelation {
-                    supporter: *target,
-                    supported: m.id,
-                    provenance: Provenance::Physics {
-                        displacement_threshold: params.displacement_threshold,
-                        contact_tolerance: params.contact_tolerance,
-                    },
-                })
-                .collect()
-        })
+    let mut all: Vec<SupportRelation> = removals(shelf, boxes, &ids(boxes), &params.sim)
+        .iter()
+        .flat_map(|removal| relations_of(removal, boxes, params))
         .collect();
-    let mut all: Vec<SupportRelation> = per_target.into_iter().flatten().collect();
     all.sort_by_key(|r| (r.supporter, r.supported));
     all
+}
+
+/// The relations one removal shows: the moved objects that touched the removed one.
+fn relations_of(
+    removal: &Removal,
+    boxes: &[(ObjectId, OrientedBox)],
+    params: &GroundTruthParams,
+) -> Vec<SupportRelation> {
+    let Some((_, target_box)) = boxes.iter().find(|(id, _)| *id == removal.target) else {
+        return Vec::new();
+    };
+    removal
+        .motions
+        .iter()
+        .filter(|m| m.displacement > params.displacement_threshold)
+        .filter(|m| {
+            boxes
+                .iter()
+                .any(|(id, b)| *id == m.id && touching(target_box, b, params.contact_tolerance))
+        })
+        .map(|m| SupportRelation {
+            supporter: removal.target,
+            supported: m.id,
+            provenance: Provenance::Physics {
+                displacement_threshold: params.displacement_threshold,
+                contact_tolerance: params.contact_tolerance,
+            },
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::{Point3, Vector3};
+
+    use crate::sim::PhysicsTwin;
 
     fn settled(boxes: &[(ObjectId, OrientedBox)]) -> Vec<(ObjectId, OrientedBox)> {
         let mut twin = PhysicsTwin::new(&Shelf::default(), boxes, &SimParams::default());

@@ -2,7 +2,7 @@
 # Rebuilds every sample scene from its boxes.json or generator arguments. The outputs are
 # committed; running this again on the same Cairn gives the same bytes.
 set -euo pipefail
-cd "$(dirname "$0")"
+cd "$(dirname "$0")/../scenes"
 cairn=${CAIRN:-../target/release/cairn}
 
 for boxes in */boxes.json; do

@@ -1,0 +1,200 @@
+//! Heatmaps, the collapse area, and the papers' metrics.
+
+use std::collections::BTreeMap;
+
+use image::{GrayImage, ImageBuffer, Luma};
+
+use crate::scene::{LabelImage, ObjectId};
+
+/// Per-pixel collapse probability in [0, 1], the size of the scene's images.
+pub type Heatmap = ImageBuffer<Luma<f32>, Vec<f32>>;
+
+/// Paints each object's pixels (from the instance masks) with its probability; background 0.
+pub fn paint(masks: &LabelImage, probability: &BTreeMap<ObjectId, f32>) -> Heatmap {
+    // A dense lookup by id keeps this one pass over the pixels.
+    let top = probability.keys().next_back().copied().unwrap_or(0) as usize;
+    let mut lut = vec![0.0f32; top + 1];
+    for (&id, &p) in probability {
+        lut[id as usize] = p.clamp(0.0, 1.0);
+    }
+    let data = masks
+        .as_raw()
+        .iter()
+        .map(|&id| lut.get(id as usize).copied().unwrap_or(0.0))
+        .collect();
+    Heatmap::from_raw(masks.width(), masks.height(), data).expect("sized like the masks")
+}
+
+/// A binary mask (0 or 255) of the given objects' pixels: the form of a ground-truth collapse
+/// mask.
+pub fn mask_of_objects(masks: &LabelImage, ids: &[ObjectId]) -> GrayImage {
+    let top = ids.iter().copied().max().unwrap_or(0) as usize;
+    let mut lut = vec![false; top + 1];
+    for &id in ids {
+        lut[id as usize] = true;
+    }
+    let data = masks
+        .as_raw()
+        .iter()
+        .map(|&id| {
+            if id != 0 && lut.get(id as usize).copied().unwrap_or(false) {
+                255
+            } else {
+                0
+            }
+        })
+        .collect();
+    GrayImage::from_raw(masks.width(), masks.height(), data).expect("sized like the masks")
+}
+
+/// The collapse score cp of paper 000 eq. 3 for every object: the share of its pixels inside the
+/// collapse area R_C (heatmap >= `threshold`), area(R_C ∩ R_O) / area(R_O).
+pub fn collapse_scores(
+    heatmap: &Heatmap,
+    masks: &LabelImage,
+    threshold: f32,
+) -> BTreeMap<ObjectId, f64> {
+    let mut inside: BTreeMap<ObjectId, (usize, usize)> = BTreeMap::new();
+    for (&id, &p) in masks.as_raw().iter().zip(heatmap.as_raw()) {
+        if id == 0 {
+            continue;
+        }
+        let e = inside.entry(id).or_insert((0, 0));
+        e.1 += 1;
+        if p >= threshold {
+            e.0 += 1;
+        }
+    }
+    inside
+        .into_iter()
+        .map(|(id, (hit, area))| (id, hit as f64 / area as f64))
+        .collect()
+}
+
+/// Pixel counts of a thresholded heatmap against a ground-truth mask. Counts add up, so one can
+/// pool a whole data set before taking ratios.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    pub true_positive: u64,
+    pub true_negative: u64,
+    pub false_positive: u64,
+    pub false_negative: u64,
+}
+
+impl Counts {
+    /// Pixels with heat >= `threshold` count as predicted collapse; mask pixels > 0 as true
+    /// collapse.
+    pub fn of(heatmap: &Heatmap, truth: &GrayImage, threshold: f32) -> Self {
+        let mut c = Counts::default();
+        for (&p, &t) in heatmap.as_raw().iter().zip(truth.as_raw()) {
+            match (p >= threshold, t > 0) {
+                (true, true) => c.true_positive += 1,
+                (false, false) => c.true_negative += 1,
+                (true, false) => c.false_positive += 1,
+                (false, true) => c.false_negative += 1,
+            }
+        }
+        c
+    }
+
+    pub fn add(&mut self, other: &Counts) {
+        self.true_positive += other.true_positive;
+        self.true_negative += other.true_negative;
+        self.false_positive += other.false_positive;
+        self.false_negative += other.false_negative;
+    }
+
+    /// Pixel accuracy (paper 001 eq. 10), IoU (eq. 11) and precision. A ratio whose denominator
+    /// is zero (nothing predicted and nothing true) counts as 1: there was nothing to get wrong.
+    pub fn metrics(&self) -> HeatmapMetrics {
+        let ratio = |num: u64, den: u64| if den == 0 { 1.0 } else { num as f64 / den as f64 };
+        let (tp, tn, fp, fn_) = (
+            self.true_positive,
+            self.true_negative,
+            self.false_positive,
+            self.false_negative,
+        );
+        HeatmapMetrics {
+            pixel_accuracy: ratio(tp + tn, tp + tn + fp + fn_),
+            iou: ratio(tp, tp + fp + fn_),
+            precision: ratio(tp, tp + fp),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeatmapMetrics {
+    pub pixel_accuracy: f64,
+    pub iou: f64,
+    pub precision: f64,
+}
+
+impl HeatmapMetrics {
+    /// The mean of several samples' metrics (each sample weighs the same).
+    pub fn mean(all: &[HeatmapMetrics]) -> Option<HeatmapMetrics> {
+        if all.is_empty() {
+            return None;
+        }
+        let n = all.len() as f64;
+        Some(HeatmapMetrics {
+            pixel_accuracy: all.iter().map(|m| m.pixel_accuracy).sum::<f64>() / n,
+            iou: all.iter().map(|m| m.iou).sum::<f64>() / n,
+            precision: all.iter().map(|m| m.precision).sum::<f64>() / n,
+        })
+    }
+}
+
+/// The metrics of one heatmap against one mask at a threshold (the papers use 0.5).
+pub fn metrics(heatmap: &Heatmap, truth: &GrayImage, threshold: f32) -> HeatmapMetrics {
+    Counts::of(heatmap, truth, threshold).metrics()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn masks() -> LabelImage {
+        // 4x2: ids 1 1 2 0 / 1 1 2 3
+        LabelImage::from_raw(4, 2, vec![1, 1, 2, 0, 1, 1, 2, 3]).unwrap()
+    }
+
+    #[test]
+    fn paint_and_scores() {
+        let heat = paint(&masks(), &[(1, 0.8), (2, 0.2)].into());
+        assert_eq!(heat.as_raw(), &[0.8, 0.8, 0.2, 0.0, 0.8, 0.8, 0.2, 0.0]);
+        let cp = collapse_scores(&heat, &masks(), 0.5);
+        assert_eq!(cp[&1], 1.0);
+        assert_eq!(cp[&2], 0.0);
+        assert_eq!(cp[&3], 0.0);
+    }
+
+    #[test]
+    fn metrics_follow_the_papers_definitions() {
+        let truth = mask_of_objects(&masks(), &[1, 3]);
+        assert_eq!(truth.as_raw(), &[255, 255, 0, 0, 255, 255, 0, 255]);
+        // Predict object 1 and object 2: TP 4, FP 2, FN 1, TN 1.
+        let heat = paint(&masks(), &[(1, 0.9), (2, 0.6)].into());
+        let c = Counts::of(&heat, &truth, 0.5);
+        assert_eq!(
+            c,
+            Counts {
+                true_positive: 4,
+                true_negative: 1,
+                false_positive: 2,
+                false_negative: 1
+            }
+        );
+        let m = c.metrics();
+        assert!((m.pixel_accuracy - 5.0 / 8.0).abs() < 1e-12);
+        assert!((m.iou - 4.0 / 7.0).abs() < 1e-12);
+        assert!((m.precision - 4.0 / 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nothing_predicted_and_nothing_true_is_perfect() {
+        let heat = paint(&masks(), &BTreeMap::new());
+        let truth = mask_of_objects(&masks(), &[]);
+        let m = metrics(&heat, &truth, 0.5);
+        assert_eq!((m.pixel_accuracy, m.iou, m.precision), (1.0, 1.0, 1.0));
+    }
+}
