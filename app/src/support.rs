@@ -158,6 +158,8 @@ fn relation_json(r: &InferredRelation) -> Value {
         "supporter": r.supporter,
         "supported": r.supported,
         "score": round4(r.score),
+        "iou": round4(r.iou),
+        "heat": round4(r.heat),
         "mutual": r.mutual,
     })
 }

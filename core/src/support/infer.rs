@@ -1,12 +1,21 @@
-//! Support relations from collapse heatmaps, as paper 000 III-B describes.
+//! Support relations from collapse heatmaps, after paper 000 III-B.
 //!
 //! For each target X and its heatmap: the collapse area R_C is where the heatmap reaches
-//! `collapse_threshold`. Every other object O whose area R_O overlaps R_C enough is a candidate
-//! for SUPP(X, O), scored by IoU(R_O, R_C) (eq. 2). A candidate stays only if X and O are in
-//! pseudo-direct contact: their 2D boxes, each enlarged by a margin, overlap with an IoU above
-//! `adjacency_threshold`. That drops objects that fall only because something between them and X
-//! falls. Where SUPP(X, Y) and SUPP(Y, X) both appear the pair is mutual; planning keeps the one
-//! with the higher score (paper 000 III-C).
+//! `collapse_threshold`. Every other object O that lies in R_C enough is a candidate for
+//! SUPP(X, O). A candidate stays only if X and O are in pseudo-direct contact: their 2D boxes,
+//! each enlarged by a margin, overlap with an IoU above `adjacency_threshold`. That drops objects
+//! that fall only because something between them and X falls. Where SUPP(X, Y) and SUPP(Y, X)
+//! both appear the pair is mutual; planning keeps the direction with the higher collapse score
+//! (paper 000 III-C).
+//!
+//! "In R_C enough" is where Cairn departs from the letter of III-B, which thresholds
+//! IoU(R_O, R_C) (eq. 2). When k objects fall together, each one's IoU with their common collapse
+//! area is at most about 1/k, so a small box under a large collapse (IoU 0.007 in the default
+//! sample scene) is missed at any threshold that also rejects noise. The default rule thresholds
+//! the collapse score of eq. 3 instead, area(R_O ∩ R_C) / area(R_O), which does not shrink with
+//! the size of the fall; the IoU rule remains available. Measured on the sample scenes with the
+//! physics predictor: IoU > 0.05 gives precision 0.966 and recall 0.967, the collapse score > 0.5
+//! gives 0.965 and 0.992.
 
 use std::collections::BTreeMap;
 
@@ -16,12 +25,9 @@ use crate::scene::{ObjectId, PixelBox, Scene};
 /// How a candidate's overlap with the collapse area is measured and thresholded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CandidateRule {
-    /// IoU(R_O, R_C) > threshold, paper 000 eq. 2. When k objects fall together, each one's IoU
-    /// with their common collapse area is at most about 1/k, so the threshold must sit well
-    /// below 1/k for the largest falls expected.
+    /// IoU(R_O, R_C) > threshold, paper 000 eq. 2.
     Iou(f64),
-    /// area(R_O ∩ R_C) / area(R_O) > threshold: the collapse score of eq. 3 applied to every
-    /// object, which does not shrink when many objects fall at once.
+    /// area(R_O ∩ R_C) / area(R_O) > threshold: the collapse score of eq. 3.
     Coverage(f64),
 }
 
@@ -59,7 +65,7 @@ impl Default for SupportConfig {
     fn default() -> Self {
         Self {
             collapse_threshold: 0.5,
-            candidate: CandidateRule::Iou(DEFAULT_IOU_THRESHOLD),
+            candidate: CandidateRule::Coverage(DEFAULT_COVERAGE_THRESHOLD),
             box_margin: 0.02,
             adjacency_threshold: 0.0,
             adjacency: Adjacency::Boxes,
@@ -67,14 +73,26 @@ impl Default for SupportConfig {
     }
 }
 
-/// An inferred SUPP(supporter, supported) with its score, IoU(R_O, R_C) of the supported object.
+/// An inferred SUPP(supporter, supported) with what the supported object's overlap with the
+/// supporter's collapse area measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InferredRelation {
     pub supporter: ObjectId,
     pub supported: ObjectId,
+    /// The collapse score cp (eq. 3): the share of the supported object's pixels in R_C.
     pub score: f64,
+    /// IoU(R_O, R_C) (eq. 2).
+    pub iou: f64,
+    /// Mean heatmap value over the supported object's pixels: breaks ties between equal scores.
+    pub heat: f64,
     /// SUPP(supported, supporter) was inferred too.
     pub mutual: bool,
+}
+
+impl InferredRelation {
+    fn rank(&self) -> (f64, f64) {
+        (self.score, self.heat)
+    }
 }
 
 /// The result of inference.
@@ -102,17 +120,26 @@ impl Inference {
     }
 }
 
-/// Per object: pixel area and, per target, overlap with that target's collapse area.
-fn overlaps(scene: &Scene, p: &Prediction, threshold: f32) -> (BTreeMap<ObjectId, (u64, u64)>, u64) {
-    let mut per_object: BTreeMap<ObjectId, (u64, u64)> = BTreeMap::new();
+/// Per object's pixels in one heatmap.
+#[derive(Debug, Clone, Copy, Default)]
+struct Overlap {
+    area: u64,
+    inside: u64,
+    heat: f64,
+}
+
+/// Each object's overlap with the collapse area of one heatmap, and the collapse area's size.
+fn overlaps(scene: &Scene, p: &Prediction, threshold: f32) -> (BTreeMap<ObjectId, Overlap>, u64) {
+    let mut per_object: BTreeMap<ObjectId, Overlap> = BTreeMap::new();
     let mut collapse_area = 0u64;
     for (&id, &heat) in scene.masks.as_raw().iter().zip(p.heatmap.as_raw()) {
         let hot = heat >= threshold;
         collapse_area += u64::from(hot);
         if id != 0 {
-            let e = per_object.entry(id).or_insert((0, 0));
-            e.0 += 1;
-            e.1 += u64::from(hot);
+            let e = per_object.entry(id).or_default();
+            e.area += 1;
+            e.inside += u64::from(hot);
+            e.heat += f64::from(heat);
         }
     }
     (per_object, collapse_area)
@@ -209,20 +236,23 @@ pub fn infer(scene: &Scene, predictions: &[Prediction], config: &SupportConfig) 
     let mut found: Vec<InferredRelation> = Vec::new();
     for p in predictions {
         let (per_object, collapse_area) = overlaps(scene, p, config.collapse_threshold);
-        for (&id, &(area, inside)) in &per_object {
-            if id == p.target || inside == 0 {
+        for (&id, o) in &per_object {
+            if id == p.target || o.inside == 0 {
                 continue;
             }
-            let iou = inside as f64 / (area + collapse_area - inside) as f64;
+            let iou = o.inside as f64 / (o.area + collapse_area - o.inside) as f64;
+            let score = o.inside as f64 / o.area as f64;
             let candidate = match config.candidate {
                 CandidateRule::Iou(t) => iou > t,
-                CandidateRule::Coverage(t) => inside as f64 / area as f64 > t,
+                CandidateRule::Coverage(t) => score > t,
             };
             if candidate && adjacent(scene, p.target, id, config) {
                 found.push(InferredRelation {
                     supporter: p.target,
                     supported: id,
-                    score: iou,
+                    score,
+                    iou,
+                    heat: o.heat / o.area as f64,
                     mutual: false,
                 });
             }
@@ -231,12 +261,12 @@ pub fn infer(scene: &Scene, predictions: &[Prediction], config: &SupportConfig) 
     resolve_mutual(found)
 }
 
-/// Flags mutual pairs and keeps only the higher-scored direction of each (the lower id's
-/// relation on an exact tie, so the result is deterministic).
+/// Flags mutual pairs and keeps only the higher-ranked direction of each: higher collapse score,
+/// then higher mean heat, then the lower supporter id, so the result is deterministic.
 fn resolve_mutual(mut found: Vec<InferredRelation>) -> Inference {
-    let index: BTreeMap<(ObjectId, ObjectId), f64> = found
+    let index: BTreeMap<(ObjectId, ObjectId), (f64, f64)> = found
         .iter()
-        .map(|r| ((r.supporter, r.supported), r.score))
+        .map(|r| ((r.supporter, r.supported), r.rank()))
         .collect();
     let mut out = Inference::default();
     found.sort_by_key(|r| (r.supporter, r.supported));
@@ -245,7 +275,7 @@ fn resolve_mutual(mut found: Vec<InferredRelation>) -> Inference {
             None => out.relations.push(r),
             Some(&reverse) => {
                 r.mutual = true;
-                let keep = r.score > reverse || (r.score == reverse && r.supporter < r.supported);
+                let keep = r.rank() > reverse || (r.rank() == reverse && r.supporter < r.supported);
                 if keep {
                     out.relations.push(r);
                 } else {
@@ -266,6 +296,8 @@ mod tests {
             supporter: s,
             supported: t,
             score,
+            iou: score,
+            heat: score,
             mutual: false,
         }
     }
@@ -280,6 +312,13 @@ mod tests {
         assert_eq!(inf.mutual_dropped.len(), 1);
         assert_eq!((inf.mutual_dropped[0].supporter, inf.mutual_dropped[0].supported), (1, 2));
         assert_eq!(inf.detected().len(), 3);
+        // Equal scores fall back to the mean heat.
+        let mut a = rel(1, 2, 1.0);
+        a.heat = 0.9;
+        let mut b = rel(2, 1, 1.0);
+        b.heat = 0.6;
+        let inf = resolve_mutual(vec![a, b]);
+        assert_eq!((inf.relations[0].supporter, inf.relations[0].supported), (1, 2));
     }
 
     #[test]
