@@ -9,8 +9,8 @@ use cairn_core::collapse::physics::{PhysicsPredictor, collapse_masks};
 use cairn_core::collapse::{CollapsePredictor, Counts, HeatmapMetrics};
 use cairn_core::scene::{self, ObjectId, Scene};
 use cairn_core::support::eval::precision_recall;
-use cairn_core::support::infer::{DEFAULT_COVERAGE_THRESHOLD, DEFAULT_IOU_THRESHOLD};
 use cairn_core::support::infer::Adjacency;
+use cairn_core::support::infer::{DEFAULT_COVERAGE_THRESHOLD, DEFAULT_IOU_THRESHOLD};
 use cairn_core::support::{Analysis, CandidateRule, InferredRelation, SupportConfig, analyse};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -102,9 +102,9 @@ impl ConfigArgs {
             box_margin: self.box_margin,
             adjacency: match self.depth_gap {
                 None => Adjacency::Boxes,
-                Some(mm) if mm.is_finite() && mm >= 0.0 => {
-                    Adjacency::BoxesAndDepth { max_gap: mm / 1000.0 }
-                }
+                Some(mm) if mm.is_finite() && mm >= 0.0 => Adjacency::BoxesAndDepth {
+                    max_gap: mm / 1000.0,
+                },
                 Some(mm) => bail!("--depth-gap must be a non-negative number of mm, got {mm}"),
             },
             ..SupportConfig::default()
@@ -186,7 +186,10 @@ pub fn support(args: &SupportArgs) -> Result<()> {
             serde_json::to_string_pretty(&support_json(predictor.name(), &analysis))?
         );
     } else {
-        print!("{}", support_table(&args.scene, predictor.name(), &analysis));
+        print!(
+            "{}",
+            support_table(&args.scene, predictor.name(), &analysis)
+        );
     }
     Ok(())
 }
@@ -248,7 +251,12 @@ struct SceneEval {
     heatmap: Option<HeatmapMetrics>,
 }
 
-fn evaluate(path: &Path, scene: &Scene, predictor: &dyn CollapsePredictor, config: &SupportConfig) -> Result<SceneEval> {
+fn evaluate(
+    path: &Path,
+    scene: &Scene,
+    predictor: &dyn CollapsePredictor,
+    config: &SupportConfig,
+) -> Result<SceneEval> {
     let analysis = analyse(scene, predictor, config)
         .with_context(|| format!("cannot analyse {}", path.display()))?;
     let hypothesis = analysis
@@ -362,7 +370,10 @@ fn eval_json(predictor: &str, results: &[SceneEval]) -> Value {
 /// mean; ten scenes to a block. Heatmap metrics follow.
 fn eval_table(predictor: &str, results: &[SceneEval]) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "Support relations ({predictor}) against each scene's ground truth\n");
+    let _ = writeln!(
+        out,
+        "Support relations ({predictor}) against each scene's ground truth\n"
+    );
     for (block, chunk) in results.chunks(10).enumerate() {
         let mut head = format!("{:<8}", "Scene");
         let mut prec = format!("{:<8}", "Prec");
@@ -374,8 +385,16 @@ fn eval_table(predictor: &str, results: &[SceneEval]) -> String {
         }
         if (block + 1) * 10 >= results.len() {
             let _ = write!(head, "{:>7}", "Mean");
-            let _ = write!(prec, "{:>7.3}", mean(results.iter().map(|r| r.relations.precision)));
-            let _ = write!(rec, "{:>7.3}", mean(results.iter().map(|r| r.relations.recall)));
+            let _ = write!(
+                prec,
+                "{:>7.3}",
+                mean(results.iter().map(|r| r.relations.precision))
+            );
+            let _ = write!(
+                rec,
+                "{:>7.3}",
+                mean(results.iter().map(|r| r.relations.recall))
+            );
         }
         let _ = writeln!(out, "{head}\n{prec}\n{rec}\n");
     }
@@ -419,7 +438,10 @@ pub fn predict(args: &PredictArgs) -> Result<()> {
         .expect("sized like the heatmap");
     let mut bytes = Vec::new();
     image::DynamicImage::ImageLuma16(img)
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .context("cannot encode the heatmap")?;
     cairn_core::io::write_atomic(&args.out, &bytes)
         .with_context(|| format!("cannot write {}", args.out.display()))?;

@@ -9,6 +9,10 @@ use cairn_core::support::{GroundTruthParams, ground_truth};
 use cairn_core::synth::generate::{Arrangement, GenerateOptions, layout};
 use cairn_core::synth::{BuildOptions, generate};
 use criterion::{Criterion, criterion_group, criterion_main};
+
+// The allocator the `cairn` binary uses, so that these figures are the ones users see.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use rand::SeedableRng;
 
 fn options() -> GenerateOptions {

@@ -9,6 +9,10 @@ use cairn_core::support::{SupportConfig, analyse};
 use cairn_core::synth::generate::{Arrangement, GenerateOptions};
 use cairn_core::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene, generate};
 use criterion::{Criterion, criterion_group, criterion_main};
+
+// The allocator the `cairn` binary uses, so that these figures are the ones users see.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use nalgebra::{Point3, Vector3};
 
 /// A generated stacked scene of ten objects.

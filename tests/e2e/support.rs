@@ -16,7 +16,12 @@ fn pairs(v: &Value) -> Vec<(u64, u64)> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|r| (r["supporter"].as_u64().unwrap(), r["supported"].as_u64().unwrap()))
+        .map(|r| {
+            (
+                r["supporter"].as_u64().unwrap(),
+                r["supported"].as_u64().unwrap(),
+            )
+        })
         .collect()
 }
 
@@ -69,7 +74,10 @@ fn physics_matches_the_sample_scenes_ground_truth() {
     args.extend(["--predictor", "physics", "--json"].map(String::from));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let v: Value = serde_json::from_str(&cairn_ok(&args)).unwrap();
-    let (p, r) = (v["mean_precision"].as_f64().unwrap(), v["mean_recall"].as_f64().unwrap());
+    let (p, r) = (
+        v["mean_precision"].as_f64().unwrap(),
+        v["mean_recall"].as_f64().unwrap(),
+    );
     assert!(p >= 0.95 && r >= 0.95, "precision {p}, recall {r}");
     assert!(v["scenes"].as_array().unwrap().len() >= 15);
     for s in v["scenes"].as_array().unwrap() {
@@ -100,7 +108,13 @@ fn predict_writes_a_heatmap_png() {
 
 #[test]
 fn predictor_errors_are_clear() {
-    let msg = cairn_err(&["support", &scene("default"), "--predictor", "learned", "--json"]);
+    let msg = cairn_err(&[
+        "support",
+        &scene("default"),
+        "--predictor",
+        "learned",
+        "--json",
+    ]);
     assert!(msg.contains("learned predictor is not available"), "{msg}");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("heat.png");

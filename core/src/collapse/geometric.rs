@@ -17,7 +17,8 @@ use parry3d::shape::Cuboid;
 use rayon::prelude::*;
 
 use super::{
-    CollapsePredictor, Heatmap, PredictError, Prediction, paint, require_boxes, require_target,
+    CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, require_boxes,
+    require_target,
 };
 use crate::scene::{ObjectId, OrientedBox, Scene, Shelf};
 
@@ -188,13 +189,13 @@ impl ContactModel {
 }
 
 impl GeometricPredictor {
-    fn heatmap(&self, scene: &Scene, model: &ContactModel, target: ObjectId) -> Heatmap {
+    fn heatmap(&self, pixels: &ObjectPixels, model: &ContactModel, target: ObjectId) -> Heatmap {
         let p: BTreeMap<ObjectId, f32> = model
             .fallen_ids(target)
             .into_iter()
             .map(|id| (id, self.fall_probability))
             .collect();
-        paint(&scene.masks, &p)
+        pixels.paint(&p)
     }
 
     pub fn contact_model(&self, scene: &Scene) -> Result<ContactModel, PredictError> {
@@ -211,17 +212,18 @@ impl CollapsePredictor for GeometricPredictor {
     fn predict(&self, scene: &Scene, target: ObjectId) -> Result<Heatmap, PredictError> {
         require_target(scene, target)?;
         let model = self.contact_model(scene)?;
-        Ok(self.heatmap(scene, &model, target))
+        Ok(self.heatmap(&ObjectPixels::new(&scene.masks), &model, target))
     }
 
     fn predict_all(&self, scene: &Scene) -> Result<Vec<Prediction>, PredictError> {
         let model = self.contact_model(scene)?;
+        let pixels = ObjectPixels::new(&scene.masks);
         Ok(scene
             .objects
             .par_iter()
             .map(|o| Prediction {
                 target: o.id,
-                heatmap: self.heatmap(scene, &model, o.id),
+                heatmap: self.heatmap(&pixels, &model, o.id),
             })
             .collect())
     }
@@ -390,14 +392,22 @@ mod tests {
         assert!(inside_hull(&hull, &Point2::new(0.5, 0.5)));
         assert!(inside_hull(&hull, &Point2::new(1.0, 0.5)), "on the edge");
         assert!(!inside_hull(&hull, &Point2::new(1.1, 0.5)));
-        assert!(!inside_hull(&convex_hull(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)]), &Point2::new(0.5, 0.0)));
+        assert!(!inside_hull(
+            &convex_hull(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)]),
+            &Point2::new(0.5, 0.0)
+        ));
     }
 
     #[test]
     fn a_column_falls_from_the_pulled_box_up() {
         let column: Vec<_> = (0..3)
             .map(|i| {
-                boxed(i + 1, [0.165, 0.12, 0.03 + 0.06 * f64::from(i)], [0.12, 0.08, 0.06], [0.0; 3])
+                boxed(
+                    i + 1,
+                    [0.165, 0.12, 0.03 + 0.06 * f64::from(i)],
+                    [0.12, 0.08, 0.06],
+                    [0.0; 3],
+                )
             })
             .collect();
         assert_eq!(falls(&column, 1), vec![2, 3]);
@@ -423,11 +433,19 @@ mod tests {
         // The leaning-row sample: book 4 leans left on book 3 (tilted -20 degrees about y).
         let boxes = [
             boxed(3, [0.18, 0.08, 0.075], [0.04, 0.1, 0.15], [0.0; 3]),
-            boxed(4, [0.24495, 0.08, 0.0783], [0.04, 0.1, 0.15], [0.0, -20.0, 0.0]),
+            boxed(
+                4,
+                [0.24495, 0.08, 0.0783],
+                [0.04, 0.1, 0.15],
+                [0.0, -20.0, 0.0],
+            ),
         ];
         // Settle-free geometry has a gap of up to half a millimetre; the tolerance covers it.
         assert_eq!(falls(&boxes, 3), vec![4]);
-        assert!(falls(&boxes, 4).is_empty(), "an upright book does not need its neighbour");
+        assert!(
+            falls(&boxes, 4).is_empty(),
+            "an upright book does not need its neighbour"
+        );
     }
 
     #[test]
@@ -438,7 +456,13 @@ mod tests {
         assert!((contact_normal(&above, &below) + Vector3::z()).norm() < 1e-9);
         // A book leaning 20 degrees on an upright one's top corner pushes mostly sideways.
         let upright = boxed(3, [0.18, 0.08, 0.075], [0.04, 0.1, 0.15], [0.0; 3]).1;
-        let leaning = boxed(4, [0.24495, 0.08, 0.0783], [0.04, 0.1, 0.15], [0.0, -20.0, 0.0]).1;
+        let leaning = boxed(
+            4,
+            [0.24495, 0.08, 0.0783],
+            [0.04, 0.1, 0.15],
+            [0.0, -20.0, 0.0],
+        )
+        .1;
         let n = contact_normal(&upright, &leaning);
         assert!(n.z.abs() < 0.5 && n.x > 0.5, "{n}");
     }

@@ -9,20 +9,67 @@ use crate::scene::{LabelImage, ObjectId};
 /// Per-pixel collapse probability in [0, 1], the size of the scene's images.
 pub type Heatmap = ImageBuffer<Luma<f32>, Vec<f32>>;
 
+/// Where each object's pixels lie in the instance masks, as indices into the raster. Built once
+/// per scene, it makes painting and measuring a heatmap cost the objects' pixels instead of the
+/// whole image's, which is what keeps ten heatmaps per scene cheap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectPixels {
+    width: u32,
+    height: u32,
+    /// Raster indices of each id's pixels, indexed by id (index 0, the background, stays empty).
+    by_id: Vec<Vec<u32>>,
+}
+
+impl ObjectPixels {
+    pub fn new(masks: &LabelImage) -> Self {
+        // Pushing foreground pixels into per-id lists measured four times faster than a counting
+        // sort, whose counter updates for every background pixel form one long dependency chain.
+        let mut by_id: Vec<Vec<u32>> = Vec::new();
+        for (i, &id) in masks.as_raw().iter().enumerate() {
+            if id != 0 {
+                let id = usize::from(id);
+                if id >= by_id.len() {
+                    by_id.resize_with(id + 1, Vec::new);
+                }
+                by_id[id].push(i as u32);
+            }
+        }
+        Self {
+            width: masks.width(),
+            height: masks.height(),
+            by_id,
+        }
+    }
+
+    /// The raster indices of one object's pixels, in raster order.
+    pub fn of(&self, id: ObjectId) -> &[u32] {
+        match usize::from(id) {
+            0 => &[],
+            i => self.by_id.get(i).map_or(&[], Vec::as_slice),
+        }
+    }
+
+    pub fn area(&self, id: ObjectId) -> usize {
+        self.of(id).len()
+    }
+
+    /// A heatmap with each object's pixels set to its probability (clamped to [0, 1]) and the
+    /// background at 0.
+    pub fn paint(&self, probability: &BTreeMap<ObjectId, f32>) -> Heatmap {
+        let mut data = vec![0.0f32; self.width as usize * self.height as usize];
+        for (&id, &p) in probability {
+            let p = p.clamp(0.0, 1.0);
+            for &i in self.of(id) {
+                data[i as usize] = p;
+            }
+        }
+        Heatmap::from_raw(self.width, self.height, data).expect("sized like the masks")
+    }
+}
+
 /// Paints each object's pixels (from the instance masks) with its probability; background 0.
 pub fn paint(masks: &LabelImage, probability: &BTreeMap<ObjectId, f32>) -> Heatmap {
-    // A dense lookup by id keeps this one pass over the pixels.
-    let top = probability.keys().next_back().copied().unwrap_or(0) as usize;
-    let mut lut = vec![0.0f32; top + 1];
-    for (&id, &p) in probability {
-        lut[id as usize] = p.clamp(0.0, 1.0);
-    }
-    let data = masks
-        .as_raw()
-        .iter()
-        .map(|&id| lut.get(id as usize).copied().unwrap_or(0.0))
-        .collect();
-    Heatmap::from_raw(masks.width(), masks.height(), data).expect("sized like the masks")
+    ObjectPixels::new(masks).paint(probability)
 }
 
 /// A binary mask (0 or 255) of the given objects' pixels: the form of a ground-truth collapse
@@ -107,7 +154,13 @@ impl Counts {
     /// Pixel accuracy (paper 001 eq. 10), IoU (eq. 11) and precision. A ratio whose denominator
     /// is zero (nothing predicted and nothing true) counts as 1: there was nothing to get wrong.
     pub fn metrics(&self) -> HeatmapMetrics {
-        let ratio = |num: u64, den: u64| if den == 0 { 1.0 } else { num as f64 / den as f64 };
+        let ratio = |num: u64, den: u64| {
+            if den == 0 {
+                1.0
+            } else {
+                num as f64 / den as f64
+            }
+        };
         let (tp, tn, fp, fn_) = (
             self.true_positive,
             self.true_negative,
@@ -156,6 +209,16 @@ mod tests {
     fn masks() -> LabelImage {
         // 4x2: ids 1 1 2 0 / 1 1 2 3
         LabelImage::from_raw(4, 2, vec![1, 1, 2, 0, 1, 1, 2, 3]).unwrap()
+    }
+
+    #[test]
+    fn object_pixels_index_the_masks() {
+        let px = ObjectPixels::new(&masks());
+        assert_eq!(px.of(1), &[0, 1, 4, 5]);
+        assert_eq!(px.of(2), &[2, 6]);
+        assert_eq!(px.of(3), &[7]);
+        assert_eq!(px.of(9), &[] as &[u32]);
+        assert_eq!(px.area(1), 4);
     }
 
     #[test]

@@ -11,7 +11,7 @@ pub mod physics;
 use rayon::prelude::*;
 
 pub use heatmap::{
-    Counts, Heatmap, HeatmapMetrics, collapse_scores, mask_of_objects, metrics, paint,
+    Counts, Heatmap, HeatmapMetrics, ObjectPixels, collapse_scores, mask_of_objects, metrics, paint,
 };
 
 use crate::scene::{ObjectId, Scene};

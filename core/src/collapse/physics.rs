@@ -6,10 +6,10 @@ use std::collections::BTreeMap;
 use image::GrayImage;
 
 use super::{
-    CollapsePredictor, Heatmap, PredictError, Prediction, mask_of_objects, paint, require_boxes,
-    require_target,
+    CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, mask_of_objects,
+    require_boxes, require_target,
 };
-use crate::scene::{LabelImage, ObjectId, Scene};
+use crate::scene::{ObjectId, Scene};
 use crate::sim::{Removal, SimParams, ids, removals};
 
 /// Maps a displacement d (metres) to a probability with the Hill curve
@@ -39,13 +39,13 @@ impl PhysicsPredictor {
         (d2 / (d2 + h2)) as f32
     }
 
-    fn heatmap(&self, masks: &LabelImage, removal: &Removal) -> Heatmap {
+    fn heatmap(&self, pixels: &ObjectPixels, removal: &Removal) -> Heatmap {
         let p: BTreeMap<ObjectId, f32> = removal
             .motions
             .iter()
             .map(|m| (m.id, self.probability(m.displacement)))
             .collect();
-        paint(masks, &p)
+        pixels.paint(&p)
     }
 }
 
@@ -58,16 +58,17 @@ impl CollapsePredictor for PhysicsPredictor {
         require_target(scene, target)?;
         let boxes = require_boxes(scene, self.name())?;
         let removal = &removals(&scene.shelf, &boxes, &[target], &self.sim)[0];
-        Ok(self.heatmap(&scene.masks, removal))
+        Ok(self.heatmap(&ObjectPixels::new(&scene.masks), removal))
     }
 
     fn predict_all(&self, scene: &Scene) -> Result<Vec<Prediction>, PredictError> {
         let boxes = require_boxes(scene, self.name())?;
+        let pixels = ObjectPixels::new(&scene.masks);
         Ok(removals(&scene.shelf, &boxes, &ids(&boxes), &self.sim)
             .iter()
             .map(|r| Prediction {
                 target: r.target,
-                heatmap: self.heatmap(&scene.masks, r),
+                heatmap: self.heatmap(&pixels, r),
             })
             .collect())
     }
@@ -99,8 +100,8 @@ pub fn collapse_masks(
 mod tests {
     use super::*;
     use crate::collapse::collapse_scores;
-    use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
     use crate::scene::{OrientedBox, Shelf};
+    use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
     use nalgebra::{Point3, Vector3};
 
     pub(crate) fn column_scene() -> Scene {

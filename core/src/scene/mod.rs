@@ -169,13 +169,22 @@ pub fn mask_boxes(masks: &LabelImage) -> BTreeMap<ObjectId, PixelBox> {
 
 /// How many pixels of each id a label image holds.
 pub fn mask_areas(masks: &LabelImage) -> BTreeMap<ObjectId, usize> {
-    let mut areas = BTreeMap::new();
-    for px in masks.pixels() {
-        if px.0[0] != 0 {
-            *areas.entry(px.0[0]).or_insert(0) += 1;
+    // A dense count by id, grown to the largest id seen: a map lookup per pixel would dominate.
+    let mut counts: Vec<usize> = Vec::new();
+    for px in masks.as_raw() {
+        let id = usize::from(*px);
+        if id >= counts.len() {
+            counts.resize(id + 1, 0);
         }
+        counts[id] += 1;
     }
-    areas
+    counts
+        .into_iter()
+        .enumerate()
+        .skip(1)
+        .filter(|(_, n)| *n > 0)
+        .map(|(id, n)| (id as ObjectId, n))
+        .collect()
 }
 
 #[cfg(test)]

@@ -108,7 +108,10 @@ fn longest_levels(dag: &SupportGraph, roots: &[ObjectId]) -> BTreeMap<ObjectId, 
     }
 }
 
-fn split_by_level(dag: &SupportGraph, levels: &BTreeMap<ObjectId, usize>) -> (Vec<Edge>, Vec<Edge>) {
+fn split_by_level(
+    dag: &SupportGraph,
+    levels: &BTreeMap<ObjectId, usize>,
+) -> (Vec<Edge>, Vec<Edge>) {
     dag.edges()
         .into_iter()
         .filter(|(s, t, _)| levels.contains_key(s) && levels.contains_key(t))
@@ -133,9 +136,16 @@ mod tests {
     fn fig_6c_keeps_only_the_deepest_parent() {
         // T (1) holds up A (2) and C (3); A also holds up C. C sits at level 2 through A, so the
         // direct relation T -> C is pruned and C comes out before A.
-        let g = SupportGraph::new([1, 2, 3, 4], [(1, 2, 0.8), (1, 3, 0.6), (2, 3, 0.7), (4, 3, 0.5)]);
+        let g = SupportGraph::new(
+            [1, 2, 3, 4],
+            [(1, 2, 0.8), (1, 3, 0.6), (2, 3, 0.7), (4, 3, 0.5)],
+        );
         let cpg = Cpg::new(&g, 1);
-        assert_eq!(cpg.levels, [(1, 0), (2, 1), (3, 2)].into(), "4 is not under the target");
+        assert_eq!(
+            cpg.levels,
+            [(1, 0), (2, 1), (3, 2)].into(),
+            "4 is not under the target"
+        );
         assert_eq!(cpg.edges, vec![(1, 2, 0.8), (2, 3, 0.7)]);
         assert_eq!(cpg.pruned, vec![(1, 3, 0.6)]);
         assert_eq!(cpg.extraction_order(), vec![3, 2, 1]);

@@ -2,10 +2,10 @@
 
 use std::collections::BTreeMap;
 
+use petgraph::Direction;
 use petgraph::algo::tarjan_scc;
 use petgraph::graph::{DiGraph, NodeIndex};
 use petgraph::visit::EdgeRef;
-use petgraph::Direction;
 
 use crate::scene::ObjectId;
 
@@ -20,7 +20,10 @@ pub struct SupportGraph {
 
 impl SupportGraph {
     /// A graph of the given objects and relations; objects named only by a relation are added.
-    pub fn new(objects: impl IntoIterator<Item = ObjectId>, edges: impl IntoIterator<Item = Edge>) -> Self {
+    pub fn new(
+        objects: impl IntoIterator<Item = ObjectId>,
+        edges: impl IntoIterator<Item = Edge>,
+    ) -> Self {
         let mut g = Self {
             graph: DiGraph::new(),
             nodes: BTreeMap::new(),
@@ -57,7 +60,7 @@ impl SupportGraph {
             .edge_references()
             .map(|e| (self.graph[e.source()], self.graph[e.target()], *e.weight()))
             .collect();
-        out.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        out.sort_by_key(|e| (e.0, e.1));
         out
     }
 
@@ -69,7 +72,11 @@ impl SupportGraph {
             .graph
             .edges_directed(n, dir)
             .map(|e| {
-                let other = if dir == Direction::Outgoing { e.target() } else { e.source() };
+                let other = if dir == Direction::Outgoing {
+                    e.target()
+                } else {
+                    e.source()
+                };
                 (self.graph[other], *e.weight())
             })
             .collect();
@@ -91,7 +98,12 @@ impl SupportGraph {
     pub fn free(&self) -> Vec<ObjectId> {
         self.nodes
             .iter()
-            .filter(|(_, n)| self.graph.edges_directed(**n, Direction::Outgoing).next().is_none())
+            .filter(|(_, n)| {
+                self.graph
+                    .edges_directed(**n, Direction::Outgoing)
+                    .next()
+                    .is_none()
+            })
             .map(|(id, _)| *id)
             .collect()
     }
@@ -128,9 +140,7 @@ impl SupportGraph {
                 .iter()
                 .enumerate()
                 .filter(|(_, (s, t, _))| cycle.contains(s) && cycle.contains(t))
-                .min_by(|(_, a), (_, b)| {
-                    a.2.total_cmp(&b.2).then((b.0, b.1).cmp(&(a.0, a.1)))
-                })
+                .min_by(|(_, a), (_, b)| a.2.total_cmp(&b.2).then((b.0, b.1).cmp(&(a.0, a.1))))
                 .map(|(i, _)| i)
                 .expect("a cycle has edges");
             broken.push(edges.remove(weakest));
@@ -153,7 +163,10 @@ mod tests {
 
     #[test]
     fn a_three_object_cycle_is_found_and_broken_at_its_weakest_edge() {
-        let g = SupportGraph::new([1, 2, 3, 4], [(1, 2, 0.9), (2, 3, 0.4), (3, 1, 0.7), (3, 4, 0.5)]);
+        let g = SupportGraph::new(
+            [1, 2, 3, 4],
+            [(1, 2, 0.9), (2, 3, 0.4), (3, 1, 0.7), (3, 4, 0.5)],
+        );
         assert_eq!(g.cycles(), vec![vec![1, 2, 3]]);
         let (dag, broken) = g.without_cycles();
         assert_eq!(broken, vec![(2, 3, 0.4)]);

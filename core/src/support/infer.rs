@@ -19,7 +19,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::collapse::Prediction;
+use rayon::prelude::*;
+
+use crate::collapse::{ObjectPixels, Prediction};
 use crate::scene::{ObjectId, PixelBox, Scene};
 
 /// How a candidate's overlap with the collapse area is measured and thresholded.
@@ -120,31 +122,6 @@ impl Inference {
     }
 }
 
-/// Per object's pixels in one heatmap.
-#[derive(Debug, Clone, Copy, Default)]
-struct Overlap {
-    area: u64,
-    inside: u64,
-    heat: f64,
-}
-
-/// Each object's overlap with the collapse area of one heatmap, and the collapse area's size.
-fn overlaps(scene: &Scene, p: &Prediction, threshold: f32) -> (BTreeMap<ObjectId, Overlap>, u64) {
-    let mut per_object: BTreeMap<ObjectId, Overlap> = BTreeMap::new();
-    let mut collapse_area = 0u64;
-    for (&id, &heat) in scene.masks.as_raw().iter().zip(p.heatmap.as_raw()) {
-        let hot = heat >= threshold;
-        collapse_area += u64::from(hot);
-        if id != 0 {
-            let e = per_object.entry(id).or_default();
-            e.area += 1;
-            e.inside += u64::from(hot);
-            e.heat += f64::from(heat);
-        }
-    }
-    (per_object, collapse_area)
-}
-
 fn enlarged(b: &PixelBox, margin: f64) -> [f64; 4] {
     [
         f64::from(b.x) - margin,
@@ -191,7 +168,10 @@ fn depth_continuous(
     radius: i64,
     max_gap: f32,
 ) -> bool {
-    let (w, h) = (i64::from(scene.camera.width), i64::from(scene.camera.height));
+    let (w, h) = (
+        i64::from(scene.camera.width),
+        i64::from(scene.camera.height),
+    );
     let x0 = ea[0].max(eb[0]).floor().max(0.0) as i64;
     let y0 = ea[1].max(eb[1]).floor().max(0.0) as i64;
     let x1 = (ea[2].min(eb[2]).ceil() as i64).min(w);
@@ -231,34 +211,60 @@ fn depth_continuous(
     false
 }
 
-/// Infers support relations from one heatmap per target.
+/// Infers support relations from one heatmap per target; targets are scanned in parallel.
 pub fn infer(scene: &Scene, predictions: &[Prediction], config: &SupportConfig) -> Inference {
-    let mut found: Vec<InferredRelation> = Vec::new();
-    for p in predictions {
-        let (per_object, collapse_area) = overlaps(scene, p, config.collapse_threshold);
-        for (&id, o) in &per_object {
-            if id == p.target || o.inside == 0 {
-                continue;
-            }
-            let iou = o.inside as f64 / (o.area + collapse_area - o.inside) as f64;
-            let score = o.inside as f64 / o.area as f64;
-            let candidate = match config.candidate {
-                CandidateRule::Iou(t) => iou > t,
-                CandidateRule::Coverage(t) => score > t,
-            };
-            if candidate && adjacent(scene, p.target, id, config) {
-                found.push(InferredRelation {
-                    supporter: p.target,
-                    supported: id,
-                    score,
-                    iou,
-                    heat: o.heat / o.area as f64,
-                    mutual: false,
-                });
-            }
+    // Where each object's pixels are does not depend on the target: index them once.
+    let pixels = ObjectPixels::new(&scene.masks);
+    let found: Vec<InferredRelation> = predictions
+        .par_iter()
+        .flat_map_iter(|p| relations_of(scene, p, &pixels, config))
+        .collect();
+    resolve_mutual(found)
+}
+
+/// The relations one target's heatmap shows.
+fn relations_of(
+    scene: &Scene,
+    p: &Prediction,
+    pixels: &ObjectPixels,
+    config: &SupportConfig,
+) -> Vec<InferredRelation> {
+    let heat = p.heatmap.as_raw();
+    let threshold = config.collapse_threshold;
+    let collapse_area = count_hot(heat.iter().copied(), threshold);
+    let mut found = Vec::new();
+    for o in &scene.objects {
+        let own = pixels.of(o.id);
+        let hot = count_hot(own.iter().map(|&i| heat[i as usize]), threshold);
+        let area = own.len() as u64;
+        if o.id == p.target || hot == 0 {
+            continue;
+        }
+        let iou = hot as f64 / (area + collapse_area - hot) as f64;
+        let score = hot as f64 / area as f64;
+        let candidate = match config.candidate {
+            CandidateRule::Iou(t) => iou > t,
+            CandidateRule::Coverage(t) => score > t,
+        };
+        if candidate && adjacent(scene, p.target, o.id, config) {
+            let sum: f64 = own.iter().map(|&i| f64::from(heat[i as usize])).sum();
+            found.push(InferredRelation {
+                supporter: p.target,
+                supported: o.id,
+                score,
+                iou,
+                heat: sum / area as f64,
+                mutual: false,
+            });
         }
     }
-    resolve_mutual(found)
+    found
+}
+
+/// How many values reach the threshold. Sums of 0/1 in u32 (enough for any image Cairn accepts)
+/// rather than filter-and-count, so that the compiler vectorises the scan.
+fn count_hot(values: impl Iterator<Item = f32>, threshold: f32) -> u64 {
+    u64::from(values.map(|h| u32::from(h >= threshold)).sum::<u32>())
 }
 
 /// Flags mutual pairs and keeps only the higher-ranked direction of each: higher collapse score,
@@ -306,11 +312,20 @@ mod tests {
     fn mutual_pairs_keep_the_higher_score() {
         let inf = resolve_mutual(vec![rel(1, 2, 0.4), rel(2, 1, 0.7), rel(2, 3, 0.5)]);
         assert_eq!(inf.relations.len(), 2);
-        assert_eq!((inf.relations[0].supporter, inf.relations[0].supported), (2, 1));
+        assert_eq!(
+            (inf.relations[0].supporter, inf.relations[0].supported),
+            (2, 1)
+        );
         assert!(inf.relations[0].mutual);
         assert!(!inf.relations[1].mutual);
         assert_eq!(inf.mutual_dropped.len(), 1);
-        assert_eq!((inf.mutual_dropped[0].supporter, inf.mutual_dropped[0].supported), (1, 2));
+        assert_eq!(
+            (
+                inf.mutual_dropped[0].supporter,
+                inf.mutual_dropped[0].supported
+            ),
+            (1, 2)
+        );
         assert_eq!(inf.detected().len(), 3);
         // Equal scores fall back to the mean heat.
         let mut a = rel(1, 2, 1.0);
@@ -318,7 +333,10 @@ mod tests {
         let mut b = rel(2, 1, 1.0);
         b.heat = 0.6;
         let inf = resolve_mutual(vec![a, b]);
-        assert_eq!((inf.relations[0].supporter, inf.relations[0].supported), (1, 2));
+        assert_eq!(
+            (inf.relations[0].supporter, inf.relations[0].supported),
+            (1, 2)
+        );
     }
 
     #[test]

@@ -119,7 +119,12 @@ mod tests {
             (3, [0.15, 0.1, 0.1185], [0.09, 0.06, 0.035]),
             (4, [0.285, 0.1, 0.035], [0.07, 0.07, 0.07]),
         ]);
-        let a = analyse(&scene, &PhysicsPredictor::default(), &SupportConfig::default()).unwrap();
+        let a = analyse(
+            &scene,
+            &PhysicsPredictor::default(),
+            &SupportConfig::default(),
+        )
+        .unwrap();
         let pos = |id| a.order.iter().position(|x| *x == id).unwrap();
         assert!(pos(3) < pos(1) && pos(2) < pos(1), "{:?}", a.order);
         let cpg = Cpg::new(&a.graph, 1);
