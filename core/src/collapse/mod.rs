@@ -27,6 +27,12 @@ pub struct Prediction {
 pub enum PredictError {
     #[error("object {0} is not in the scene")]
     UnknownTarget(ObjectId),
+    #[error("the {predictor} predictor returned a {got:?} heatmap for a {want:?} scene")]
+    HeatmapSize {
+        predictor: &'static str,
+        got: (u32, u32),
+        want: (u32, u32),
+    },
     #[error("the {predictor} predictor needs every object's 3D box; objects {ids:?} have none")]
     NeedsBoxes {
         predictor: &'static str,

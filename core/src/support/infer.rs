@@ -215,8 +215,11 @@ fn depth_continuous(
 pub fn infer(scene: &Scene, predictions: &[Prediction], config: &SupportConfig) -> Inference {
     // Where each object's pixels are does not depend on the target: index them once.
     let pixels = ObjectPixels::new(&scene.masks);
+    let want = (scene.camera.width, scene.camera.height);
     let found: Vec<InferredRelation> = predictions
         .par_iter()
+        // A heatmap of another size cannot be read against these masks (`analyse` reports it).
+        .filter(|p| p.heatmap.dimensions() == want)
         .flat_map_iter(|p| relations_of(scene, p, &pixels, config))
         .collect();
     resolve_mutual(found)

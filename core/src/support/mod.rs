@@ -37,6 +37,14 @@ pub fn analyse(
     config: &SupportConfig,
 ) -> Result<Analysis, PredictError> {
     let predictions = predictor.predict_all(scene)?;
+    let want = (scene.camera.width, scene.camera.height);
+    if let Some(bad) = predictions.iter().find(|p| p.heatmap.dimensions() != want) {
+        return Err(PredictError::HeatmapSize {
+            predictor: predictor.name(),
+            got: bad.heatmap.dimensions(),
+            want,
+        });
+    }
     let inference = infer(scene, &predictions, config);
     let graph = SupportGraph::new(
         scene.objects.iter().map(|o| o.id),
@@ -129,6 +137,46 @@ mod tests {
         assert!(pos(3) < pos(1) && pos(2) < pos(1), "{:?}", a.order);
         let cpg = Cpg::new(&a.graph, 1);
         assert_eq!(cpg.extraction_order(), vec![3, 2, 1]);
+    }
+
+    /// A predictor whose heatmaps have the wrong size.
+    struct Misfit;
+
+    impl CollapsePredictor for Misfit {
+        fn name(&self) -> &'static str {
+            "misfit"
+        }
+
+        fn predict(
+            &self,
+            _scene: &Scene,
+            _target: ObjectId,
+        ) -> Result<crate::collapse::Heatmap, PredictError> {
+            Ok(crate::collapse::Heatmap::new(7, 5))
+        }
+    }
+
+    #[test]
+    fn heatmaps_of_the_wrong_size_are_an_error_not_a_panic() {
+        let scene = built(&[(1, [0.1, 0.1, 0.03], [0.06, 0.06, 0.06])]);
+        let err = analyse(&scene, &Misfit, &SupportConfig::default()).unwrap_err();
+        assert_eq!(
+            err,
+            PredictError::HeatmapSize {
+                predictor: "misfit",
+                got: (7, 5),
+                want: (320, 240)
+            }
+        );
+        let p = Prediction {
+            target: 1,
+            heatmap: crate::collapse::Heatmap::new(7, 5),
+        };
+        assert!(
+            infer(&scene, &[p], &SupportConfig::default())
+                .relations
+                .is_empty()
+        );
     }
 
     #[test]
