@@ -9,9 +9,10 @@ use cairn_core::collapse::physics::{PhysicsPredictor, collapse_masks};
 use cairn_core::collapse::{CollapsePredictor, Counts, HeatmapMetrics};
 use cairn_core::scene::{self, ObjectId, Scene};
 use cairn_core::support::eval::precision_recall;
-use cairn_core::support::infer::Adjacency;
-use cairn_core::support::infer::{DEFAULT_COVERAGE_THRESHOLD, DEFAULT_IOU_THRESHOLD};
-use cairn_core::support::{Analysis, CandidateRule, InferredRelation, SupportConfig, analyse};
+use cairn_core::support::infer::{Adjacency, DEFAULT_COVERAGE_THRESHOLD, DEFAULT_IOU_THRESHOLD};
+use cairn_core::support::{
+    Analysis, CandidateRule, GroundTruthParams, InferredRelation, SupportConfig, analyse,
+};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
@@ -267,7 +268,9 @@ fn evaluate(
     let truth = scene.support.iter().map(|r| (r.supporter, r.supported));
     let relations = precision_recall(hypothesis, truth);
     let heatmap = if scene.objects.iter().all(|o| o.box3d.is_some()) {
-        let masks = collapse_masks(scene, &cairn_core::sim::SimParams::default(), 0.005)?;
+        // The same definition of "moved" as the scenes' ground truth.
+        let truth = GroundTruthParams::default();
+        let masks = collapse_masks(scene, &truth.sim, truth.displacement_threshold)?;
         let per_target: Vec<HeatmapMetrics> = analysis
             .predictions
             .iter()
