@@ -6,6 +6,7 @@
 
 pub mod collapse;
 pub mod io;
+pub mod plan;
 pub mod render;
 pub mod scene;
 pub mod sim;

@@ -82,7 +82,7 @@ impl SceneError {
     }
 }
 
-fn join_problems(problems: &[Problem]) -> String {
+pub(crate) fn join_problems(problems: &[Problem]) -> String {
     match problems {
         [one] => one.to_string(),
         many => {

@@ -65,6 +65,11 @@ impl SimParams {
     }
 }
 
+/// How far a pulled object is lifted before it slides out, metres: enough to clear the friction
+/// of what it rests on without lifting what rests on it noticeably.
+const PULL_LIFT: f64 = 0.003;
+/// How far past the shelf's front edge a pulled object's back face goes before it counts as out.
+const PULL_CLEARANCE: f64 = 0.02;
 /// Solver iterations per step; rapier's default of 4 leaves tall stacks wobbling.
 const SOLVER_ITERATIONS: usize = 8;
 /// Typical object size, metres.
@@ -222,6 +227,67 @@ impl PhysicsTwin {
             true,
         );
         true
+    }
+
+    /// Holds an object still, as a gripper would: it stops responding to gravity and contacts.
+    pub fn hold(&mut self, id: ObjectId) -> bool {
+        self.set_type(id, RigidBodyType::KinematicPositionBased)
+    }
+
+    /// Lets go of a held object.
+    pub fn release(&mut self, id: ObjectId) -> bool {
+        self.set_type(id, RigidBodyType::Dynamic)
+    }
+
+    fn set_type(&mut self, id: ObjectId, kind: RigidBodyType) -> bool {
+        let Some((h, _)) = self.objects.get(&id) else {
+            return false;
+        };
+        let body = &mut self.bodies[*h];
+        body.set_body_type(kind, true);
+        body.set_linvel(vector![0.0, 0.0, 0.0], true);
+        body.set_angvel(vector![0.0, 0.0, 0.0], true);
+        true
+    }
+
+    /// Drives a held object along a straight line to `goal` at `speed` (m/s), stepping the world
+    /// as it goes, so that what it touches is dragged or pushed. The object stays held.
+    pub fn drive(&mut self, id: ObjectId, goal: &OrientedBox, speed: f64) -> bool {
+        let Some(start) = self.box_of(id) else {
+            return false;
+        };
+        self.hold(id);
+        let distance = (goal.center - start.center).norm();
+        let steps = ((distance / (speed * f64::from(self.params.dt))).ceil() as usize).max(1);
+        let handle = self.objects[&id].0;
+        for k in 1..=steps {
+            let t = k as f64 / steps as f64;
+            let pose = OrientedBox::new(
+                start.center + (goal.center - start.center) * t,
+                start.size,
+                start.rotation.slerp(&goal.rotation, t),
+            );
+            self.bodies[handle].set_next_kinematic_position(pose.pose_f32(&Isometry3::identity()));
+            self.step();
+        }
+        true
+    }
+
+    /// Pulls an object out of the shelf's open front, as the papers' robot does: a small lift,
+    /// then straight towards the camera until its back face has cleared the front edge, then it is
+    /// taken out of the world.
+    pub fn pull_out(&mut self, id: ObjectId, speed: f64) -> bool {
+        let Some(start) = self.box_of(id) else {
+            return false;
+        };
+        let mut lifted = start;
+        lifted.center.z += PULL_LIFT;
+        self.drive(id, &lifted, speed);
+        let (_, hi) = start.aabb();
+        let mut out = lifted;
+        out.center.y -= hi.y.max(0.0) + PULL_CLEARANCE;
+        self.drive(id, &out, speed);
+        self.remove(id)
     }
 
     pub fn step(&mut self) {

@@ -1,0 +1,136 @@
+//! Validation in the physics twin: carry out a plan's steps one by one and see what moves.
+
+use std::collections::BTreeSet;
+
+use super::{Action, Plan, Task};
+use crate::scene::{ObjectId, Scene};
+use crate::sim::{PhysicsTwin, SimParams, motions};
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    pub index: usize,
+    /// Nothing other than the handled object moved more than the threshold.
+    pub ok: bool,
+    /// The other objects that moved more than the threshold, with their displacement (metres).
+    pub moved: Vec<(ObjectId, f64)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationReport {
+    /// Every step was ok and the task is done (the target, or everything, is out).
+    pub success: bool,
+    pub steps: Vec<StepReport>,
+    /// Objects still in the shelf at the end.
+    pub remaining: Vec<ObjectId>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulateOptions {
+    pub sim: SimParams,
+    /// Displacement above which an object counts as moved, metres (5 mm, as the ground truth).
+    pub moved_threshold: f64,
+    /// Arm speed, m/s.
+    pub speed: f64,
+}
+
+impl Default for SimulateOptions {
+    fn default() -> Self {
+        Self {
+            sim: SimParams::default(),
+            moved_threshold: 0.005,
+            speed: 0.2,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SimulateError {
+    #[error("the scene has objects without 3D boxes ({0:?}); the physics twin needs them")]
+    NeedsBoxes(Vec<ObjectId>),
+    #[error("step {index}: {action} steps cannot be simulated yet")]
+    Unsupported { index: usize, action: &'static str },
+    #[error("step {index}: a {action} step needs a pose")]
+    NoPose { index: usize, action: &'static str },
+}
+
+/// Runs a (checked) plan in the physics twin.
+pub fn simulate(
+    scene: &Scene,
+    plan: &Plan,
+    opts: &SimulateOptions,
+) -> Result<SimulationReport, SimulateError> {
+    let missing: Vec<ObjectId> = scene
+        .objects
+        .iter()
+        .filter(|o| o.box3d.is_none())
+        .map(|o| o.id)
+        .collect();
+    if !missing.is_empty() {
+        return Err(SimulateError::NeedsBoxes(missing));
+    }
+    let mut twin = PhysicsTwin::new(&scene.shelf, &scene.boxes(), &opts.sim);
+    let mut held: BTreeSet<ObjectId> = BTreeSet::new();
+    let mut reports = Vec::with_capacity(plan.steps.len());
+    for (index, step) in plan.steps.iter().enumerate() {
+        let before = twin.boxes();
+        let o = step.object;
+        match step.action {
+            Action::Extract => {
+                twin.pull_out(o, opts.speed);
+                held.remove(&o);
+            }
+            Action::Hold => {
+                twin.hold(o);
+                held.insert(o);
+            }
+            Action::Release => {
+                twin.release(o);
+                held.remove(&o);
+            }
+            Action::Move => {
+                let goal = step.pose.ok_or(SimulateError::NoPose {
+                    index,
+                    action: "move",
+                })?;
+                twin.drive(o, &goal, opts.speed);
+                twin.release(o);
+                held.remove(&o);
+            }
+            Action::Place => {
+                let goal = step.pose.ok_or(SimulateError::NoPose {
+                    index,
+                    action: "place",
+                })?;
+                twin.add_box(o, &goal);
+            }
+            Action::Push | Action::Topple => {
+                return Err(SimulateError::Unsupported {
+                    index,
+                    action: step.action.name(),
+                });
+            }
+        }
+        twin.settle();
+        let moved: Vec<(ObjectId, f64)> = motions(&before, &twin.boxes())
+            .into_iter()
+            .filter(|m| m.id != o && m.displacement > opts.moved_threshold)
+            .map(|m| (m.id, m.displacement))
+            .collect();
+        reports.push(StepReport {
+            index,
+            ok: moved.is_empty(),
+            moved,
+        });
+    }
+    let remaining: Vec<ObjectId> = twin.boxes().iter().map(|(id, _)| *id).collect();
+    let done = match plan.task {
+        Task::Extract { target } => !remaining.contains(&target),
+        Task::Clear => remaining.is_empty(),
+    };
+    Ok(SimulationReport {
+        success: done && reports.iter().all(|r| r.ok),
+        steps: reports,
+        remaining,
+    })
+}
