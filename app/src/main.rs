@@ -3,6 +3,7 @@
 //! core errors into exit codes and one-line messages.
 
 mod inspect;
+mod plan;
 mod progress;
 mod scenes;
 mod support;
@@ -40,6 +41,10 @@ enum Command {
     Eval(support::EvalArgs),
     /// Write the collapse heatmap for pulling out one object.
     Predict(support::PredictArgs),
+    /// Plan a task: extract a target or clear the shelf.
+    Plan(plan::PlanArgs),
+    /// Run a plan in the physics twin and report what moved at each step.
+    Simulate(plan::SimulateArgs),
     /// Show a scene's objects and ground-truth support relations.
     Inspect {
         /// Scene folder.
@@ -75,6 +80,8 @@ fn main() -> ExitCode {
         Command::Support(args) => support::support(&args),
         Command::Eval(args) => support::eval(&args),
         Command::Predict(args) => support::predict(&args),
+        Command::Plan(args) => plan::plan(&args),
+        Command::Simulate(args) => plan::simulate(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,104 @@
+use serde_json::Value;
+
+use crate::{cairn_err, cairn_ok, root};
+
+fn scene(name: &str) -> String {
+    root().join("scenes").join(name).display().to_string()
+}
+
+fn plan(name: &str, target: &str, planner: &str, out: &std::path::Path) -> Value {
+    cairn_ok(&[
+        "plan",
+        &scene(name),
+        "--task",
+        "extract",
+        "--target",
+        target,
+        "--planner",
+        planner,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+fn simulate(name: &str, plan: &std::path::Path) -> Value {
+    let out = cairn_ok(&["simulate", &scene(name), plan.to_str().unwrap(), "--json"]);
+    serde_json::from_str(&out).unwrap()
+}
+
+fn steps(p: &Value) -> Vec<(String, u64, String)> {
+    p["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["action"].as_str().unwrap().to_string(),
+                s["object"].as_u64().unwrap(),
+                s["arm"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn multi_step_on_fig_1_takes_top_middle_then_target() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan.json");
+    let p = plan("two-on-target", "1", "multi-step", &out);
+    assert_eq!(p["version"], 1);
+    assert_eq!(p["task"], "extract");
+    let objects: Vec<u64> = steps(&p).iter().map(|s| s.1).collect();
+    assert_eq!(objects, vec![3, 2, 1]);
+    let report = simulate("two-on-target", &out);
+    assert_eq!(report["success"], true, "{report}");
+    assert_eq!(report["steps"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn bimanual_holds_with_one_arm_and_pulls_with_the_other() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan.json");
+    let p = plan("target-supports-one", "1", "bimanual", &out);
+    let s = steps(&p);
+    assert_eq!(s.len(), 2, "{s:?}");
+    assert_eq!((s[0].0.as_str(), s[0].1), ("hold", 2));
+    assert_eq!((s[1].0.as_str(), s[1].1), ("extract", 1));
+    assert_ne!(s[0].2, s[1].2, "different arms");
+    assert_eq!(simulate("target-supports-one", &out)["success"], true);
+}
+
+#[test]
+fn single_step_on_fig_1_drops_the_pile() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan.json");
+    plan("two-on-target", "1", "single-step", &out);
+    let report = simulate("two-on-target", &out);
+    assert_eq!(report["success"], false);
+    let moved = report["steps"][0]["moved"].as_array().unwrap();
+    assert!(moved.len() >= 2, "{report}");
+}
+
+#[test]
+fn a_bad_plan_file_names_its_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan.json");
+    std::fs::write(
+        &out,
+        r#"{"version": 1, "scene": "x", "task": "extract", "target": 1,
+            "steps": [{"action": "extract", "object": 42, "arm": "right"}]}"#,
+    )
+    .unwrap();
+    let msg = cairn_err(&[
+        "simulate",
+        &scene("two-on-target"),
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        msg.contains("steps[0].object: names unknown object 42"),
+        "{msg}"
+    );
+    assert!(msg.contains("never extracts the target 1"), "{msg}");
+}
