@@ -45,6 +45,9 @@ enum Command {
     Plan(plan::PlanArgs),
     /// Run a plan in the physics twin and report what moved at each step.
     Simulate(plan::SimulateArgs),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Show a scene's objects and ground-truth support relations.
     Inspect {
         /// Scene folder.
@@ -53,6 +56,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Each extraction planner's success rate in the physics twin over generated scenes.
+    Planners(plan::BenchPlannersArgs),
 }
 
 fn main() -> ExitCode {
@@ -82,6 +91,7 @@ fn main() -> ExitCode {
         Command::Predict(args) => support::predict(&args),
         Command::Plan(args) => plan::plan(&args),
         Command::Simulate(args) => plan::simulate(&args),
+        Command::Bench(BenchCommand::Planners(args)) => plan::bench_planners(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

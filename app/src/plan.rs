@@ -204,3 +204,106 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[derive(Args)]
+pub struct BenchPlannersArgs {
+    /// Number of generated scenes.
+    #[arg(long, default_value_t = 200)]
+    scenes: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The collapse predictor the planners consult.
+    #[arg(long, value_enum, default_value = "geometric")]
+    predictor: PredictorName,
+    /// Print one JSON document instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Success rates the papers report, for the table.
+const PAPER_FIGURES: [(&str, &str); 3] = [
+    (
+        "multi-step",
+        "91.2 % (paper 000 Table 3, real robot, 3-10 objects)",
+    ),
+    (
+        "single-step",
+        "85.0 % / 65.0 % (paper 000 Table 3, 3-5 / 10 objects)",
+    ),
+    ("bimanual", "-"),
+];
+
+pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
+    use cairn_core::plan::benchmark::{BenchOptions, run};
+    if args.scenes == 0 {
+        bail!("--scenes must be at least 1");
+    }
+    let predictor = args.predictor.build()?;
+    let opts = BenchOptions {
+        scenes: args.scenes,
+        seed: args.seed,
+        ..BenchOptions::default()
+    };
+    let bar = indicatif::ProgressBar::new(args.scenes as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} scenes ({elapsed}, about {eta} left)",
+        )
+        .expect("static template is valid"),
+    );
+    let start = std::time::Instant::now();
+    let report = run(&opts, predictor.as_ref(), &|| bar.inc(1));
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    if args.json {
+        let planners: Vec<_> = report
+            .planners
+            .iter()
+            .map(|p| {
+                json!({
+                    "name": p.name,
+                    "success_rate": (p.success_rate() * 1e4).round() / 1e4,
+                    "mean_steps": (p.mean_steps * 100.0).round() / 100.0,
+                    "mean_planning_ms": (p.mean_planning_ms * 10.0).round() / 10.0,
+                    "successes": p.successes,
+                    "no_plan": p.no_plan,
+                })
+            })
+            .collect();
+        let doc = json!({
+            "scenes": report.scenes,
+            "skipped": report.skipped,
+            "predictor": predictor.name(),
+            "seconds": (seconds * 10.0).round() / 10.0,
+            "planners": planners,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} scenes ({} skipped), predictor {}, {:.0} s\n",
+            report.scenes,
+            report.skipped,
+            predictor.name(),
+            seconds
+        );
+        println!(
+            "{:<12} {:>9} {:>8} {:>8} {:>11}   papers",
+            "planner", "success", "no plan", "steps", "plan (ms)"
+        );
+        for p in &report.planners {
+            let paper = PAPER_FIGURES
+                .iter()
+                .find(|(n, _)| *n == p.name)
+                .map_or("-", |(_, f)| f);
+            println!(
+                "{:<12} {:>8.1}% {:>8} {:>8.2} {:>11.1}   {paper}",
+                p.name,
+                p.success_rate() * 100.0,
+                p.no_plan,
+                p.mean_steps,
+                p.mean_planning_ms
+            );
+        }
+    }
+    Ok(())
+}

@@ -4,6 +4,7 @@
 //! every step names known objects and arms, and the steps make sense in order (nothing is handled
 //! after it is out of the shelf, an arm holds one thing at a time, a release follows a hold).
 
+pub mod benchmark;
 pub mod planners;
 pub mod simulate;
 

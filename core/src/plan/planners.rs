@@ -11,8 +11,8 @@ use std::collections::BTreeSet;
 use super::{Action, Arm, GraspKind, Plan, Risk, Step, Task};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::scene::{ObjectId, OrientedBox, Scene};
-use crate::sim::{PhysicsTwin, SimParams};
-use crate::support::{Cpg, SupportConfig, analyse};
+use crate::sim::{PhysicsTwin, SimParams, motions, pull_path};
+use crate::support::{Cpg, SupportConfig, SupportGraph, analyse};
 use crate::synth::build::render_state;
 
 /// Tuning shared by the planners.
@@ -91,6 +91,64 @@ pub enum PlanningError {
     },
 }
 
+/// Displacement above which the rehearsal sees an object as moving, metres (the ground truth's).
+const MOVED: f64 = 0.005;
+
+/// Side clearance a pulled object's sweep is given, metres: neighbours merely touching its sides
+/// slide past and do not block it.
+const SWEEP_SHRINK: f64 = 0.001;
+
+/// The objects in the way of pulling `id` out of the front: what its box would run into when
+/// lifted and swept towards the camera (parry shape casts). An object resting on it is in the way
+/// too, since the lift presses into it.
+pub fn blockers(scene: &Scene, id: ObjectId) -> Vec<ObjectId> {
+    use nalgebra::{Isometry3, Vector3};
+    use parry3d::query::{self, ShapeCastOptions};
+    let Some(b) = scene.object(id).and_then(|o| o.box3d) else {
+        return Vec::new();
+    };
+    let mut sweep = b;
+    sweep.center.z += crate::sim::PULL_LIFT;
+    let local = b.rotation.inverse();
+    // Shrink across the pull (the box's own axes most nearly along world x and z).
+    let mut size = b.size;
+    for k in 0..3 {
+        let axis = b.rotation * Vector3::ith(k, 1.0);
+        if axis.y.abs() < 0.9 {
+            size[k] = (size[k] - 2.0 * SWEEP_SHRINK).max(SWEEP_SHRINK);
+        }
+    }
+    let _ = local;
+    sweep.size = size;
+    let (_, hi) = b.aabb();
+    let distance = hi.y.max(0.0) + crate::sim::PULL_CLEARANCE;
+    let world = Isometry3::identity();
+    let options = ShapeCastOptions::with_max_time_of_impact(distance as f32);
+    let (pose, shape) = (sweep.pose_f32(&world), sweep.cuboid());
+    let towards_camera = Vector3::new(0.0f32, -1.0, 0.0);
+    scene
+        .objects
+        .iter()
+        .filter(|o| o.id != id)
+        .filter_map(|o| o.box3d.map(|ob| (o.id, ob)))
+        .filter(|(_, ob)| {
+            matches!(
+                query::cast_shapes(
+                    &pose,
+                    &towards_camera,
+                    &shape,
+                    &ob.pose_f32(&world),
+                    &Vector3::zeros(),
+                    &ob.cuboid(),
+                    options,
+                ),
+                Ok(Some(_))
+            )
+        })
+        .map(|(o, _)| o)
+        .collect()
+}
+
 /// Where a plan stands while it is being made: the rehearsed scene and the steps so far.
 struct Rehearsal<'a> {
     scene: Scene,
@@ -98,6 +156,8 @@ struct Rehearsal<'a> {
     steps: Vec<Step>,
     config: &'a PlannerConfig,
     predictor: &'a dyn CollapsePredictor,
+    /// "Must come out before" relations learned from refused pulls: (pulled, at risk, score).
+    learned: Vec<crate::support::graph::Edge>,
 }
 
 impl<'a> Rehearsal<'a> {
@@ -112,6 +172,7 @@ impl<'a> Rehearsal<'a> {
             steps: Vec::new(),
             config,
             predictor,
+            learned: Vec::new(),
         }
     }
 
@@ -149,7 +210,7 @@ impl<'a> Rehearsal<'a> {
         checked: bool,
     ) -> Result<bool, PredictError> {
         let risk = self.risk(&self.scene, id, held)?;
-        if checked && risk.first().is_some_and(|r| r.score > self.config.cp_max) {
+        if checked && self.refuse(id, &risk) {
             return Ok(false);
         }
         let boxes = self.scene.boxes();
@@ -161,16 +222,29 @@ impl<'a> Rehearsal<'a> {
             let Some(start) = twin.box_of(id) else {
                 return Ok(false);
             };
-            let (_, hi) = start.aabb();
-            let distance = hi.y.max(0.0);
-            let increments = (distance / self.config.increment).ceil() as usize;
+            let others: Vec<(ObjectId, OrientedBox)> =
+                boxes.iter().copied().filter(|(o, _)| *o != id).collect();
+            let (lifted, out) = pull_path(&start);
+            twin.drive(id, &lifted, self.config.pull_speed);
+            let distance = lifted.center.y - out.center.y;
+            let increments = (distance / self.config.increment).ceil().max(1.0) as usize;
             for k in 1..=increments {
-                let mut goal: OrientedBox = start;
-                goal.center.y -= self.config.increment * k as f64;
+                let mut goal = lifted;
+                goal.center.y -= (self.config.increment * k as f64).min(distance);
                 twin.drive(id, &goal, self.config.pull_speed);
+                // Before the next increment: what the camera would see now (Algorithm 1, line
+                // 8-10), and whether anything has in fact started to move.
                 let state = render_state(self.template, &twin.boxes());
                 let now = self.risk(&state, id, held)?;
-                if now.first().is_some_and(|r| r.score > self.config.cp_max) {
+                let moved: Vec<Risk> = motions(&others, &twin.boxes())
+                    .into_iter()
+                    .filter(|m| m.displacement > MOVED)
+                    .map(|m| Risk {
+                        object: m.id,
+                        score: 1.0,
+                    })
+                    .collect();
+                if self.refuse(id, &now) || self.refuse(id, &moved) {
                     return Ok(false);
                 }
             }
@@ -197,6 +271,49 @@ impl<'a> Rehearsal<'a> {
         after.sort_by_key(|(o, _)| *o);
         self.scene = render_state(self.template, &after);
         Ok(true)
+    }
+
+    /// Whether a pull with this risk must stop; if so, the objects at risk are remembered as
+    /// having to come out before `id`, and the next choice of what to pull accounts for them.
+    fn refuse(&mut self, id: ObjectId, risk: &[Risk]) -> bool {
+        let at_risk: Vec<&Risk> = risk
+            .iter()
+            .filter(|r| r.score > self.config.cp_max)
+            .collect();
+        for r in &at_risk {
+            if !self
+                .learned
+                .iter()
+                .any(|(s, t, _)| *s == id && *t == r.object)
+            {
+                self.learned.push((id, r.object, r.score));
+            }
+        }
+        !at_risk.is_empty()
+    }
+
+    /// The support graph with the pull paths and what rehearsals taught: an object in the way of
+    /// another, or put at risk by pulling it, counts as held up by it, so that every order built
+    /// on the graph takes it out first.
+    fn precedence(&self, graph: &SupportGraph) -> SupportGraph {
+        let mut edges = graph.edges();
+        let present = |id: &ObjectId| self.scene.object(*id).is_some();
+        let mut add = |e: (ObjectId, ObjectId, f64)| {
+            if !edges.iter().any(|(s, t, _)| *s == e.0 && *t == e.1) {
+                edges.push(e);
+            }
+        };
+        for o in &self.scene.objects {
+            for b in blockers(&self.scene, o.id) {
+                add((o.id, b, 1.0));
+            }
+        }
+        for e in &self.learned {
+            if present(&e.0) && present(&e.1) {
+                add(*e);
+            }
+        }
+        SupportGraph::new(graph.objects(), edges)
     }
 
     fn finish(self, task: Task, planner: &str, scene_name: &str) -> Plan {
@@ -273,10 +390,12 @@ fn multi_step(r: &mut Rehearsal, target: Option<ObjectId>) -> Result<(), Plannin
             return Ok(());
         }
         let analysis = analyse(&r.scene, r.predictor, &r.config.support)?;
+        let graph = r.precedence(&analysis.graph);
         let candidates = match target {
-            Some(t) => Cpg::new(&analysis.graph, t).extraction_order(),
-            None => analysis.order.clone(),
+            Some(t) => Cpg::new(&graph, t).extraction_order(),
+            None => crate::support::scene_order(&graph).0,
         };
+        let known = r.learned.len();
         let mut pulled = false;
         for &o in &candidates {
             if r.try_pull(o, Arm::Right, &[], true)? {
@@ -284,7 +403,8 @@ fn multi_step(r: &mut Rehearsal, target: Option<ObjectId>) -> Result<(), Plannin
                 break;
             }
         }
-        if !pulled {
+        // A refused pull that taught which objects must come out first is worth another look.
+        if !pulled && r.learned.len() == known {
             return Err(PlanningError::NoSafeMove {
                 candidates,
                 cp_max: r.config.cp_max,
@@ -311,6 +431,35 @@ fn bimanual(r: &mut Rehearsal, target: ObjectId) -> Result<(), PlanningError> {
             .into_iter()
             .map(|(id, _)| id)
             .collect();
+        // What stands in the target's way cannot be held while the target passes through it:
+        // it comes out first, by the multi-step rule.
+        let in_the_way: Vec<ObjectId> = blockers(&r.scene, target)
+            .into_iter()
+            .filter(|b| !supported.contains(b))
+            .collect();
+        if !in_the_way.is_empty() {
+            let graph = r.precedence(&analysis.graph);
+            let order: Vec<ObjectId> = Cpg::new(&graph, target)
+                .extraction_order()
+                .into_iter()
+                .filter(|o| *o != target && !supported.contains(o))
+                .collect();
+            let known = r.learned.len();
+            let mut pulled = false;
+            for &o in &order {
+                if r.try_pull(o, Arm::Right, &[], true)? {
+                    pulled = true;
+                    break;
+                }
+            }
+            if !pulled && r.learned.len() == known {
+                return Err(PlanningError::NoSafeMove {
+                    candidates: order,
+                    cp_max: r.config.cp_max,
+                });
+            }
+            continue;
+        }
         match supported.as_slice() {
             [] => {
                 r.try_pull(target, Arm::Right, &[], false)?;
@@ -327,6 +476,7 @@ fn bimanual(r: &mut Rehearsal, target: ObjectId) -> Result<(), PlanningError> {
                     .map(|s| Cpg::new(&analysis.graph, *s))
                     .min_by_key(|cpg| (cpg.levels.len(), cpg.root))
                     .expect("several supported objects");
+                let known = r.learned.len();
                 let mut tried = BTreeSet::new();
                 let mut pulled = false;
                 for o in smallest.extraction_order() {
@@ -335,7 +485,7 @@ fn bimanual(r: &mut Rehearsal, target: ObjectId) -> Result<(), PlanningError> {
                         break;
                     }
                 }
-                if !pulled {
+                if !pulled && r.learned.len() == known {
                     return Err(PlanningError::NoSafeMove {
                         candidates: smallest.extraction_order(),
                         cp_max: r.config.cp_max,

@@ -67,9 +67,9 @@ impl SimParams {
 
 /// How far a pulled object is lifted before it slides out, metres: enough to clear the friction
 /// of what it rests on without lifting what rests on it noticeably.
-const PULL_LIFT: f64 = 0.003;
+pub const PULL_LIFT: f64 = 0.003;
 /// How far past the shelf's front edge a pulled object's back face goes before it counts as out.
-const PULL_CLEARANCE: f64 = 0.02;
+pub const PULL_CLEARANCE: f64 = 0.02;
 /// Solver iterations per step; rapier's default of 4 leaves tall stacks wobbling.
 const SOLVER_ITERATIONS: usize = 8;
 /// Typical object size, metres.
@@ -280,12 +280,8 @@ impl PhysicsTwin {
         let Some(start) = self.box_of(id) else {
             return false;
         };
-        let mut lifted = start;
-        lifted.center.z += PULL_LIFT;
+        let (lifted, out) = pull_path(&start);
         self.drive(id, &lifted, speed);
-        let (_, hi) = start.aabb();
-        let mut out = lifted;
-        out.center.y -= hi.y.max(0.0) + PULL_CLEARANCE;
         self.drive(id, &out, speed);
         self.remove(id)
     }
@@ -371,6 +367,17 @@ impl PhysicsTwin {
             .filter_map(|id| self.box_of(*id).map(|b| (*id, b)))
             .collect()
     }
+}
+
+/// The two waypoints of pulling a box out of the front: lifted in place, then clear of the
+/// shelf's front edge.
+pub fn pull_path(start: &OrientedBox) -> (OrientedBox, OrientedBox) {
+    let mut lifted = *start;
+    lifted.center.z += PULL_LIFT;
+    let (_, hi) = start.aabb();
+    let mut out = lifted;
+    out.center.y -= hi.y.max(0.0) + PULL_CLEARANCE;
+    (lifted, out)
 }
 
 /// How far one object moved between two states.

@@ -1,0 +1,233 @@
+//! The planner benchmark: each planner on the same generated scenes, judged in the physics twin.
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::planners::{ExtractPlanner, PlannerConfig, plan_extract};
+use super::simulate::{SimulateOptions, simulate};
+use crate::collapse::CollapsePredictor;
+use crate::scene::{ObjectId, Scene};
+use crate::synth::{Arrangement, BuildOptions, GenerateOptions, generate};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    pub scenes: usize,
+    pub seed: u64,
+    /// Objects per scene are drawn from this range (paper 000 Table 3 uses 3 to 10).
+    pub min_objects: usize,
+    pub max_objects: usize,
+    pub width: u32,
+    pub height: u32,
+    pub planners: Vec<ExtractPlanner>,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            scenes: 200,
+            seed: 1,
+            min_objects: 3,
+            max_objects: 10,
+            // Planning reads heatmaps against masks; a quarter of the pixels changes no decision
+            // about boxes this size and makes the benchmark four times cheaper.
+            width: 320,
+            height: 240,
+            planners: vec![
+                ExtractPlanner::MultiStep,
+                ExtractPlanner::Bimanual,
+                ExtractPlanner::SingleStep,
+            ],
+        }
+    }
+}
+
+/// One planner's record over the benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerRecord {
+    pub name: &'static str,
+    /// Scenes where the plan ran in the twin with nothing else moving.
+    pub successes: usize,
+    /// Scenes where the planner found no plan.
+    pub no_plan: usize,
+    pub scenes: usize,
+    pub mean_steps: f64,
+    pub mean_planning_ms: f64,
+}
+
+impl PlannerRecord {
+    pub fn success_rate(&self) -> f64 {
+        if self.scenes == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.scenes as f64
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchReport {
+    pub scenes: usize,
+    /// Scenes the generator could not make (skipped, with the reason in the log).
+    pub skipped: usize,
+    pub planners: Vec<PlannerRecord>,
+}
+
+struct Outcome {
+    planner: usize,
+    success: bool,
+    planned: bool,
+    steps: usize,
+    ms: f64,
+}
+
+/// The i-th benchmark scene and its target: arrangement, size and disorganization cycle with the
+/// seed so that every kind of scene appears.
+fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId)> {
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(opts.seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
+    let arrangement = [
+        Arrangement::Shelved,
+        Arrangement::Stacked,
+        Arrangement::Random,
+    ][i % 3];
+    let objects = rng.random_range(opts.min_objects..=opts.max_objects);
+    let disorganized = arrangement != Arrangement::Random && rng.random_bool(0.5);
+    let scene = generate(&GenerateOptions {
+        arrangement,
+        objects,
+        seed: rng.random(),
+        disorganized,
+        build: BuildOptions {
+            width: opts.width,
+            height: opts.height,
+            ..BuildOptions::default()
+        },
+    });
+    match scene {
+        Ok(scene) => {
+            let target = scene.objects[rng.random_range(0..scene.objects.len())].id;
+            Some((scene, target))
+        }
+        Err(e) => {
+            tracing::warn!("benchmark scene {i} skipped: {e}");
+            None
+        }
+    }
+}
+
+/// Runs every planner on every scene. `progress` is called once per finished scene.
+pub fn run(
+    opts: &BenchOptions,
+    predictor: &dyn CollapsePredictor,
+    progress: &(dyn Fn() + Sync),
+) -> BenchReport {
+    let config = PlannerConfig::default();
+    let sim = SimulateOptions::default();
+    let per_scene: Vec<Option<Vec<Outcome>>> = (0..opts.scenes)
+        .into_par_iter()
+        .map(|i| {
+            let result = scene_at(opts, i).map(|(scene, target)| {
+                opts.planners
+                    .iter()
+                    .enumerate()
+                    .map(|(k, planner)| {
+                        let start = Instant::now();
+                        let made =
+                            plan_extract(&scene, "bench", target, *planner, predictor, &config);
+                        let ms = start.elapsed().as_secs_f64() * 1000.0;
+                        match made {
+                            Ok(plan) => {
+                                let report = simulate(&scene, &plan, &sim);
+                                if let Ok(r) = &report
+                                    && !r.success
+                                {
+                                    let steps: Vec<String> = plan
+                                        .steps
+                                        .iter()
+                                        .zip(&r.steps)
+                                        .map(|(s, o)| {
+                                            format!(
+                                                "{} {} moved {:?}",
+                                                s.action.name(),
+                                                s.object,
+                                                o.moved
+                                            )
+                                        })
+                                        .collect();
+                                    tracing::debug!(
+                                        scene = i,
+                                        target,
+                                        planner = planner.name(),
+                                        "failed: {}",
+                                        steps.join("; ")
+                                    );
+                                }
+                                Outcome {
+                                    planner: k,
+                                    success: report.is_ok_and(|r| r.success),
+                                    planned: true,
+                                    steps: plan.steps.len(),
+                                    ms,
+                                }
+                            }
+                            Err(e) => {
+                                tracing::debug!(
+                                    scene = i,
+                                    target,
+                                    planner = planner.name(),
+                                    "no plan: {e}"
+                                );
+                                Outcome {
+                                    planner: k,
+                                    success: false,
+                                    planned: false,
+                                    steps: 0,
+                                    ms,
+                                }
+                            }
+                        }
+                    })
+                    .collect()
+            });
+            progress();
+            result
+        })
+        .collect();
+    let done: Vec<&Vec<Outcome>> = per_scene.iter().flatten().collect();
+    let planners = opts
+        .planners
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mine: Vec<&Outcome> = done
+                .iter()
+                .flat_map(|v| v.iter())
+                .filter(|o| o.planner == k)
+                .collect();
+            let planned: Vec<&&Outcome> = mine.iter().filter(|o| o.planned).collect();
+            let mean = |xs: &[f64]| {
+                if xs.is_empty() {
+                    0.0
+                } else {
+                    xs.iter().sum::<f64>() / xs.len() as f64
+                }
+            };
+            PlannerRecord {
+                name: p.name(),
+                successes: mine.iter().filter(|o| o.success).count(),
+                no_plan: mine.len() - planned.len(),
+                scenes: mine.len(),
+                mean_steps: mean(&planned.iter().map(|o| o.steps as f64).collect::<Vec<_>>()),
+                mean_planning_ms: mean(&mine.iter().map(|o| o.ms).collect::<Vec<_>>()),
+            }
+        })
+        .collect();
+    BenchReport {
+        scenes: done.len(),
+        skipped: opts.scenes - done.len(),
+        planners,
+    }
+}
