@@ -102,3 +102,27 @@ fn a_bad_plan_file_names_its_field() {
     );
     assert!(msg.contains("never extracts the target 1"), "{msg}");
 }
+
+#[test]
+fn bench_planners_reports_every_planner() {
+    let out = cairn_ok(&[
+        "bench", "planners", "--scenes", "3", "--seed", "7", "--json",
+    ]);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["scenes"].as_u64().unwrap() + v["skipped"].as_u64().unwrap(),
+        3
+    );
+    let names: Vec<&str> = v["planners"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, vec!["multi-step", "bimanual", "single-step"]);
+    for p in v["planners"].as_array().unwrap() {
+        let rate = p["success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&rate));
+        assert!(p["mean_steps"].as_f64().unwrap() >= 0.0);
+    }
+}

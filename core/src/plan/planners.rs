@@ -664,6 +664,44 @@ mod tests {
     }
 
     #[test]
+    fn what_stands_in_the_way_of_a_pull() {
+        let scene = built(&[
+            (1, [0.1, 0.2, 0.03], [0.08, 0.08, 0.06]),
+            (2, [0.1, 0.08, 0.03], [0.08, 0.08, 0.06]),
+            (3, [0.1, 0.2, 0.0805], [0.06, 0.06, 0.04]),
+            (4, [0.1805, 0.2, 0.03], [0.08, 0.08, 0.06]),
+        ]);
+        // 2 stands in front of 1, 3 rests on it; 4 only touches its side.
+        assert_eq!(blockers(&scene, 1), vec![2, 3]);
+        assert!(blockers(&scene, 2).is_empty());
+        assert!(blockers(&scene, 4).is_empty());
+    }
+
+    #[test]
+    fn a_blocked_target_comes_out_after_what_blocks_it() {
+        let scene = built(&[
+            (1, [0.1, 0.2, 0.03], [0.08, 0.08, 0.06]),
+            (2, [0.1, 0.08, 0.03], [0.08, 0.08, 0.06]),
+        ]);
+        let plan = plan_extract(
+            &scene,
+            "behind",
+            1,
+            ExtractPlanner::MultiStep,
+            &GeometricPredictor::default(),
+            &PlannerConfig::default(),
+        )
+        .unwrap();
+        let order: Vec<ObjectId> = plan.steps.iter().map(|s| s.object).collect();
+        assert_eq!(order, vec![2, 1]);
+        assert!(
+            simulate(&scene, &plan, &SimulateOptions::default())
+                .unwrap()
+                .success
+        );
+    }
+
+    #[test]
     fn clearing_takes_everything_out_safely() {
         let scene = two_on_target();
         for planner in [ClearPlanner::MultiStep, ClearPlanner::HeightOrder] {
