@@ -405,6 +405,7 @@ fn multi_step(r: &mut Rehearsal, target: Option<ObjectId>) -> Result<(), Plannin
         }
         // A refused pull that taught which objects must come out first is worth another look.
         if !pulled && r.learned.len() == known {
+            tracing::debug!(?candidates, edges = ?graph.edges(), learned = ?r.learned, "multi-step gives up");
             return Err(PlanningError::NoSafeMove {
                 candidates,
                 cp_max: r.config.cp_max,
