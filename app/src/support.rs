@@ -267,7 +267,7 @@ fn evaluate(
         .map(|r| (r.supporter, r.supported));
     let truth = scene.support.iter().map(|r| (r.supporter, r.supported));
     let relations = precision_recall(hypothesis, truth);
-    let heatmap = if scene.objects.iter().all(|o| o.box3d.is_some()) {
+    let heatmap = if scene.objects_without_boxes().is_empty() {
         // The same definition of "moved" as the scenes' ground truth.
         let truth = GroundTruthParams::default();
         let masks = collapse_masks(scene, &truth.sim, truth.displacement_threshold)?;

@@ -12,3 +12,5 @@ pub mod scene;
 pub mod sim;
 pub mod support;
 pub mod synth;
+#[cfg(test)]
+mod testing;

@@ -54,3 +54,18 @@ pub fn inspect(dir: &Path) -> serde_json::Value {
 pub fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
 }
+
+/// The (supporter, supported) pairs of a JSON list of relations.
+pub fn pairs(relations: &serde_json::Value) -> Vec<(u64, u64)> {
+    relations
+        .as_array()
+        .expect("a list of relations")
+        .iter()
+        .map(|r| {
+            (
+                r["supporter"].as_u64().unwrap(),
+                r["supported"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}

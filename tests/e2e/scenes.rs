@@ -25,17 +25,7 @@ fn build(
 }
 
 fn support_pairs(scene: &serde_json::Value) -> Vec<(u64, u64)> {
-    scene["support"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["supporter"].as_u64().unwrap(),
-                r["supported"].as_u64().unwrap(),
-            )
-        })
-        .collect()
+    crate::pairs(&scene["support"])
 }
 
 fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {

@@ -12,17 +12,7 @@ fn support(name: &str, predictor: &str) -> Value {
 }
 
 fn pairs(v: &Value) -> Vec<(u64, u64)> {
-    v["relations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["supporter"].as_u64().unwrap(),
-                r["supported"].as_u64().unwrap(),
-            )
-        })
-        .collect()
+    crate::pairs(&v["relations"])
 }
 
 fn order(v: &Value) -> Vec<u64> {

@@ -69,12 +69,7 @@ pub(crate) fn require_boxes(
     scene: &Scene,
     predictor: &'static str,
 ) -> Result<Vec<(ObjectId, crate::scene::OrientedBox)>, PredictError> {
-    let missing: Vec<ObjectId> = scene
-        .objects
-        .iter()
-        .filter(|o| o.box3d.is_none())
-        .map(|o| o.id)
-        .collect();
+    let missing = scene.objects_without_boxes();
     if missing.is_empty() {
         Ok(scene.boxes())
     } else {

@@ -100,31 +100,9 @@ pub fn collapse_masks(
 mod tests {
     use super::*;
     use crate::collapse::collapse_scores;
-    use crate::scene::{OrientedBox, Shelf};
-    use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
-    use nalgebra::{Point3, Vector3};
 
-    pub(crate) fn column_scene() -> Scene {
-        let boxes = (0..3)
-            .map(|i| SpecBox {
-                id: i + 1,
-                label: format!("b{i}"),
-                geometry: OrientedBox::axis_aligned(
-                    Point3::new(0.165, 0.12, 0.0301 + 0.0602 * f64::from(i)),
-                    Vector3::new(0.12, 0.08, 0.06),
-                ),
-            })
-            .collect();
-        let spec = BoxesSpec {
-            shelf: Shelf::default(),
-            boxes,
-        };
-        let opts = BuildOptions {
-            width: 160,
-            height: 120,
-            ..BuildOptions::default()
-        };
-        build_scene(&spec, &opts).unwrap()
+    fn column_scene() -> Scene {
+        crate::testing::column(160, 120)
     }
 
     #[test]

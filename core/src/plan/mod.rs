@@ -501,31 +501,9 @@ pub fn check(plan: &Plan, scene: &Scene, origin: &Path) -> Vec<Problem> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Shelf;
-    use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
-    use nalgebra::{Point3, Vector3};
 
-    pub(crate) fn column() -> Scene {
-        let boxes = (0..3)
-            .map(|i| SpecBox {
-                id: i + 1,
-                label: format!("b{i}"),
-                geometry: OrientedBox::axis_aligned(
-                    Point3::new(0.165, 0.12, 0.0301 + 0.0602 * f64::from(i)),
-                    Vector3::new(0.12, 0.08, 0.06),
-                ),
-            })
-            .collect();
-        let spec = BoxesSpec {
-            shelf: Shelf::default(),
-            boxes,
-        };
-        let opts = BuildOptions {
-            width: 160,
-            height: 120,
-            ..BuildOptions::default()
-        };
-        build_scene(&spec, &opts).unwrap()
+    fn column() -> Scene {
+        crate::testing::column(160, 120)
     }
 
     fn plan(steps: Vec<Step>) -> Plan {

@@ -60,12 +60,7 @@ pub fn simulate(
     plan: &Plan,
     opts: &SimulateOptions,
 ) -> Result<SimulationReport, SimulateError> {
-    let missing: Vec<ObjectId> = scene
-        .objects
-        .iter()
-        .filter(|o| o.box3d.is_none())
-        .map(|o| o.id)
-        .collect();
+    let missing = scene.objects_without_boxes();
     if !missing.is_empty() {
         return Err(SimulateError::NeedsBoxes(missing));
     }

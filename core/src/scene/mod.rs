@@ -128,6 +128,15 @@ impl Scene {
             .map(|i| &self.objects[i])
     }
 
+    /// The objects whose 3D box is not known, in id order.
+    pub fn objects_without_boxes(&self) -> Vec<ObjectId> {
+        self.objects
+            .iter()
+            .filter(|o| o.box3d.is_none())
+            .map(|o| o.id)
+            .collect()
+    }
+
     /// The objects whose 3D boxes are known, in id order.
     pub fn boxes(&self) -> Vec<(ObjectId, OrientedBox)> {
         self.objects

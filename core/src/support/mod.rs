@@ -68,31 +68,9 @@ mod tests {
     use super::*;
     use crate::collapse::geometric::GeometricPredictor;
     use crate::collapse::physics::PhysicsPredictor;
-    use crate::scene::OrientedBox;
-    use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
-    use nalgebra::{Point3, Vector3};
 
     fn built(boxes: &[(ObjectId, [f64; 3], [f64; 3])]) -> Scene {
-        let spec = BoxesSpec {
-            shelf: crate::scene::Shelf::default(),
-            boxes: boxes
-                .iter()
-                .map(|(id, c, s)| SpecBox {
-                    id: *id,
-                    label: format!("box-{id}"),
-                    geometry: OrientedBox::axis_aligned(
-                        Point3::new(c[0], c[1], c[2]),
-                        Vector3::new(s[0], s[1], s[2]),
-                    ),
-                })
-                .collect(),
-        };
-        let opts = BuildOptions {
-            width: 320,
-            height: 240,
-            ..BuildOptions::default()
-        };
-        build_scene(&spec, &opts).unwrap()
+        crate::testing::built(boxes, 320, 240)
     }
 
     fn pairs(a: &Analysis) -> Vec<(ObjectId, ObjectId)> {
