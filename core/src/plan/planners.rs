@@ -532,6 +532,30 @@ mod tests {
         ])
     }
 
+    /// Plans extracting object 1, the target of every test scene here.
+    fn extract_1(
+        scene: &Scene,
+        planner: ExtractPlanner,
+        predictor: &dyn CollapsePredictor,
+    ) -> Plan {
+        plan_extract(
+            scene,
+            "test",
+            1,
+            planner,
+            predictor,
+            &PlannerConfig::default(),
+        )
+        .unwrap()
+    }
+
+    /// Whether the plan runs in the twin with nothing else moving.
+    fn runs(scene: &Scene, plan: &Plan) -> bool {
+        simulate(scene, plan, &SimulateOptions::default())
+            .unwrap()
+            .success
+    }
+
     fn actions(plan: &Plan) -> Vec<(Action, ObjectId, Arm)> {
         plan.steps
             .iter()
@@ -546,35 +570,22 @@ mod tests {
             &PhysicsPredictor::default() as &dyn CollapsePredictor,
             &GeometricPredictor::default(),
         ] {
-            let plan = plan_extract(
-                &scene,
-                "fig1",
-                1,
-                ExtractPlanner::MultiStep,
-                predictor,
-                &PlannerConfig::default(),
-            )
-            .unwrap();
+            let plan = extract_1(&scene, ExtractPlanner::MultiStep, predictor);
             let order: Vec<ObjectId> = plan.steps.iter().map(|s| s.object).collect();
             assert_eq!(order, vec![3, 2, 1], "{}", predictor.name());
             assert!(plan.steps.iter().all(|s| s.action == Action::Extract));
-            let report = simulate(&scene, &plan, &SimulateOptions::default()).unwrap();
-            assert!(report.success, "{report:?}");
+            assert!(runs(&scene, &plan));
         }
     }
 
     #[test]
     fn single_step_pulls_the_target_and_drops_the_pile() {
         let scene = two_on_target();
-        let plan = plan_extract(
+        let plan = extract_1(
             &scene,
-            "fig1",
-            1,
             ExtractPlanner::SingleStep,
             &GeometricPredictor::default(),
-            &PlannerConfig::default(),
-        )
-        .unwrap();
+        );
         assert_eq!(actions(&plan), vec![(Action::Extract, 1, Arm::Right)]);
         assert!(
             plan.steps[0].max_risk() > 0.5,
@@ -590,15 +601,11 @@ mod tests {
     #[test]
     fn bimanual_holds_the_one_supported_box_and_pulls_the_target() {
         let scene = supports_one();
-        let plan = plan_extract(
+        let plan = extract_1(
             &scene,
-            "fig7d",
-            1,
             ExtractPlanner::Bimanual,
             &PhysicsPredictor::default(),
-            &PlannerConfig::default(),
-        )
-        .unwrap();
+        );
         assert_eq!(
             actions(&plan),
             vec![
@@ -606,8 +613,7 @@ mod tests {
                 (Action::Extract, 1, Arm::Right)
             ]
         );
-        let report = simulate(&scene, &plan, &SimulateOptions::default()).unwrap();
-        assert!(report.success, "{report:?}");
+        assert!(runs(&scene, &plan));
     }
 
     #[test]
@@ -618,15 +624,11 @@ mod tests {
             (2, [0.1, 0.1, 0.0605], [0.08, 0.06, 0.04]),
             (3, [0.2, 0.1, 0.0605], [0.08, 0.06, 0.04]),
         ]);
-        let plan = plan_extract(
+        let plan = extract_1(
             &scene,
-            "two-on-one",
-            1,
             ExtractPlanner::Bimanual,
             &PhysicsPredictor::default(),
-            &PlannerConfig::default(),
-        )
-        .unwrap();
+        );
         assert_eq!(
             actions(&plan),
             vec![
@@ -635,11 +637,7 @@ mod tests {
                 (Action::Extract, 1, Arm::Right)
             ]
         );
-        assert!(
-            simulate(&scene, &plan, &SimulateOptions::default())
-                .unwrap()
-                .success
-        );
+        assert!(runs(&scene, &plan));
     }
 
     #[test]
@@ -662,22 +660,14 @@ mod tests {
             (1, [0.1, 0.2, 0.03], [0.08, 0.08, 0.06]),
             (2, [0.1, 0.08, 0.03], [0.08, 0.08, 0.06]),
         ]);
-        let plan = plan_extract(
+        let plan = extract_1(
             &scene,
-            "behind",
-            1,
             ExtractPlanner::MultiStep,
             &GeometricPredictor::default(),
-            &PlannerConfig::default(),
-        )
-        .unwrap();
+        );
         let order: Vec<ObjectId> = plan.steps.iter().map(|s| s.object).collect();
         assert_eq!(order, vec![2, 1]);
-        assert!(
-            simulate(&scene, &plan, &SimulateOptions::default())
-                .unwrap()
-                .success
-        );
+        assert!(runs(&scene, &plan));
     }
 
     #[test]
