@@ -45,6 +45,8 @@ enum Command {
     Plan(plan::PlanArgs),
     /// Run a plan in the physics twin and report what moved at each step.
     Simulate(plan::SimulateArgs),
+    /// Placement candidates for a new object beside or on the objects (paper 001 eqs. 2-4).
+    Candidates(plan::CandidatesArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -92,6 +94,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => plan::plan(&args),
         Command::Simulate(args) => plan::simulate(&args),
         Command::Bench(BenchCommand::Planners(args)) => plan::bench_planners(&args),
+        Command::Candidates(args) => plan::candidates(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -307,3 +307,85 @@ pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[derive(Args)]
+pub struct CandidatesArgs {
+    /// Scene folder.
+    scene: PathBuf,
+    /// The new object's front-view size, W x H in mm (for example 60x120).
+    #[arg(long, value_parser = parse_size)]
+    size: (f64, f64),
+    /// The gripper fingers' thickness g, mm.
+    #[arg(long, default_value_t = 10.0)]
+    margin: f64,
+    /// Print one JSON document instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_size(text: &str) -> Result<(f64, f64), String> {
+    let parsed = text
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.trim().parse::<f64>().ok()?, h.trim().parse::<f64>().ok()?)));
+    match parsed {
+        Some((w, h)) if w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 => Ok((w, h)),
+        _ => Err(format!(
+            "expected WxH in millimetres, such as 60x120, got '{text}'"
+        )),
+    }
+}
+
+pub fn candidates(args: &CandidatesArgs) -> Result<()> {
+    use cairn_core::plan::replenish::{arrangement, candidates};
+    if !(args.margin.is_finite() && args.margin >= 0.0) {
+        bail!(
+            "--margin must be a non-negative number of mm, got {}",
+            args.margin
+        );
+    }
+    let scene = scene::load(&args.scene)?;
+    let missing = scene.objects_without_boxes();
+    if !missing.is_empty() {
+        bail!(
+            "{}: objects {missing:?} have no 3D box; placement candidates need them",
+            args.scene.display()
+        );
+    }
+    let (w, h) = args.size;
+    let objects = arrangement(&scene);
+    let found = candidates(&scene, w, h, args.margin);
+    let round = |a: [f64; 4]| a.map(|v| (v * 1000.0).round() / 1000.0);
+    if args.json {
+        let doc = json!({
+            "objects": objects.iter().map(|(id, b, class)| json!({
+                "id": id, "box": round(b.as_array()), "class": class.name(),
+            })).collect::<Vec<_>>(),
+            "candidates": found.iter().map(|c| json!({
+                "object": c.object, "side": c.side.name(), "box": round(c.area.as_array()),
+                "free": c.free, "inside": c.inside,
+            })).collect::<Vec<_>>(),
+            "y": "down from the shelf's top board",
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!("front view, mm, (centre x, centre y, w, h), y down from the top board");
+        for (id, b, class) in &objects {
+            let [x, y, bw, bh] = b.as_array();
+            println!("  object {id:>3}  {class:<18}  ({x:.1}, {y:.1}, {bw:.1}, {bh:.1})");
+        }
+        for c in &found {
+            let [x, y, cw, ch] = c.area.as_array();
+            let state = match (c.free, c.inside) {
+                (true, true) => "free",
+                (false, true) => "occupied",
+                (_, false) => "outside",
+            };
+            println!(
+                "  {:<5} of {:>3}  ({x:.1}, {y:.1}, {cw:.1}, {ch:.1})  {state}",
+                c.side.name(),
+                c.object
+            );
+        }
+    }
+    Ok(())
+}

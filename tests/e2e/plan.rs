@@ -126,3 +126,44 @@ fn bench_planners_reports_every_planner() {
         assert!(p["mean_steps"].as_f64().unwrap() >= 0.0);
     }
 }
+
+#[test]
+fn candidates_follow_the_contract() {
+    let out = cairn_ok(&[
+        "candidates",
+        &scene("leaning-row"),
+        "--size",
+        "40x100",
+        "--margin",
+        "5",
+        "--json",
+    ]);
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let objects = v["objects"].as_array().unwrap();
+    assert_eq!(objects.len(), 4);
+    let class_of = |id: u64| {
+        objects.iter().find(|o| o["id"] == id).unwrap()["class"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(class_of(1), "shelved");
+    assert_eq!(
+        class_of(4),
+        "disorganized-left",
+        "book 4 leans left onto book 3"
+    );
+    for c in v["candidates"].as_array().unwrap() {
+        assert!(["top", "left", "right"].contains(&c["side"].as_str().unwrap()));
+        assert_eq!(c["box"].as_array().unwrap().len(), 4);
+        assert!(c["free"].is_boolean() && c["inside"].is_boolean());
+    }
+    let msg = cairn_err(&[
+        "candidates",
+        &scene("leaning-row"),
+        "--size",
+        "40 by 100",
+        "--json",
+    ]);
+    assert!(msg.contains("expected WxH"), "{msg}");
+}

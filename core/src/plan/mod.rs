@@ -6,6 +6,7 @@
 
 pub mod benchmark;
 pub mod planners;
+pub mod replenish;
 pub mod simulate;
 
 use std::collections::{BTreeMap, BTreeSet};
