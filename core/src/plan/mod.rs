@@ -5,6 +5,7 @@
 //! after it is out of the shelf, an arm holds one thing at a time, a release follows a hold).
 
 pub mod benchmark;
+pub mod edit;
 pub mod planners;
 pub mod replenish;
 pub mod simulate;
