@@ -5,6 +5,7 @@
 //! plan -> validation in the physics twin. See ARCHITECTURE.md for the map.
 
 pub mod collapse;
+pub mod grasp;
 pub mod io;
 pub mod plan;
 pub mod render;
