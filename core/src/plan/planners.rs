@@ -8,7 +8,7 @@
 
 use std::collections::BTreeSet;
 
-use super::{Action, Arm, GraspKind, Plan, Risk, Step, Task};
+use super::{Action, Arm, Plan, Risk, Step, Task};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::scene::{ObjectId, OrientedBox, Scene};
 use crate::sim::{PhysicsTwin, SimParams, motions, pull_path};
@@ -257,7 +257,10 @@ impl<'a> Rehearsal<'a> {
             twin.settle();
         }
         let mut step = Step::new(Action::Extract, id, arm);
-        step.grasp = Some(GraspKind::Front);
+        // The grasp is chosen on the scene before the pull; an object no grasp fits is still
+        // pulled, and the plan says so by naming no grasp.
+        step.grasp =
+            crate::grasp::best(&self.scene, id, &crate::grasp::Gripper::default()).map(|g| g.kind);
         step.risk = risk;
         self.steps.push(step);
         let mut after = twin.boxes();
