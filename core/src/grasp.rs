@@ -67,14 +67,15 @@ pub struct Grasp {
     pub fits: bool,
     /// No finger touches another object or the shelf.
     pub collision_free: bool,
-    /// Ferrari-Canny quality (eq. 9); negative without force closure.
-    pub quality: f64,
+    /// Ferrari-Canny quality (eq. 9), negative without force closure; None where it was not
+    /// worth computing because the grasp does not fit or collides.
+    pub quality: Option<f64>,
 }
 
 impl Grasp {
     /// Fits, is collision-free and is stable.
     pub fn feasible(&self) -> bool {
-        self.fits && self.collision_free && self.quality > STABLE_QUALITY
+        self.fits && self.collision_free && self.quality.is_some_and(|q| q > STABLE_QUALITY)
     }
 }
 
@@ -120,7 +121,8 @@ pub fn candidates(scene: &Scene, id: ObjectId, gripper: &Gripper) -> Vec<Grasp> 
             let collision_free = fingers
                 .iter()
                 .all(|f| !others.iter().any(|o| intersects(f, o)) && !hits_shelf(f, &scene.shelf));
-            let quality = quality(&b, &centre, &approach, &closing, width, gripper);
+            let quality = (fits && collision_free)
+                .then(|| quality(&b, &centre, &approach, &closing, width, gripper));
             Grasp {
                 object: id,
                 kind,
@@ -146,9 +148,11 @@ pub fn best(scene: &Scene, id: ObjectId, gripper: &Gripper) -> Option<Grasp> {
         .iter()
         .find(|g| g.kind == GraspKind::Front)
         .or_else(|| {
-            feasible
-                .iter()
-                .max_by(|a, b| a.quality.total_cmp(&b.quality))
+            feasible.iter().max_by(|a, b| {
+                a.quality
+                    .unwrap_or(-1.0)
+                    .total_cmp(&b.quality.unwrap_or(-1.0))
+            })
         })
         .map(|g| (*g).clone())
 }
@@ -242,7 +246,7 @@ fn quality(
 ///
 /// For a hull containing the origin this distance is the least value over unit directions u of
 /// the support function h(u) = max_i u . w_i, attained at a facet normal. Cairn finds that
-/// minimum by sampling 4096 fixed directions on the 5-sphere and refining the best 16 by pattern
+/// minimum by sampling 1024 fixed directions on the 5-sphere and refining the best 8 by pattern
 /// search, rather than building the six-dimensional hull (a hull library would bring a C build
 /// and libclang to every machine). The result can only overestimate the true value; on the
 /// six-dimensional cross-polytope it is exact to 1e-6.
@@ -301,8 +305,8 @@ pub fn ferrari_canny(wrenches: &[[f64; 6]]) -> f64 {
 }
 
 /// Directions sampled, and how many of the best are refined, by [`ferrari_canny`].
-const DIRECTIONS: usize = 4096;
-const REFINED: usize = 16;
+const DIRECTIONS: usize = 1024;
+const REFINED: usize = 8;
 const MAX_MOVES: usize = 4000;
 
 #[cfg(test)]
@@ -318,11 +322,8 @@ mod tests {
         assert_eq!(front.kind, GraspKind::Front);
         assert!((front.width - 0.06).abs() < 1e-6);
         assert!(front.fits && front.collision_free, "{front:?}");
-        assert!(
-            front.quality > STABLE_QUALITY && front.quality < 1.0,
-            "{}",
-            front.quality
-        );
+        let q = front.quality.unwrap();
+        assert!(q > STABLE_QUALITY && q < 1.0, "{q}");
         assert_eq!(
             best(&scene, 1, &Gripper::default()).unwrap().kind,
             GraspKind::Front
