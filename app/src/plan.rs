@@ -55,6 +55,15 @@ pub struct PlanArgs {
     /// The collapse predictor planning consults.
     #[arg(long, value_enum, default_value = "geometric")]
     predictor: PredictorName,
+    /// The new object's front-view size, W x H in mm (with --task replenish).
+    #[arg(long, value_parser = parse_size)]
+    size: Option<(f64, f64)>,
+    /// The new object's depth into the shelf, mm (with --task replenish).
+    #[arg(long, default_value_t = 80.0)]
+    depth: f64,
+    /// The gripper fingers' thickness g, mm (with --task replenish).
+    #[arg(long, default_value_t = 10.0)]
+    margin: f64,
     /// Where to write the plan.
     #[arg(long)]
     out: PathBuf,
@@ -109,11 +118,26 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             };
             plan_clear(&scene, &name, planner, predictor.as_ref(), &config)
         }
-        TaskName::Replenish | TaskName::Pack => {
-            bail!(
-                "--task {:?} is not available yet (extract and clear are)",
-                args.task
+        TaskName::Replenish => {
+            let Some((w, h)) = args.size else {
+                bail!("--task replenish needs --size WxH");
+            };
+            bar.finish_and_clear();
+            let made = cairn_core::plan::replenish::plan_simple(
+                &scene,
+                &name,
+                w,
+                h,
+                args.depth,
+                args.margin,
             )
+            .with_context(|| format!("cannot plan a replenishment for {}", args.scene.display()))?;
+            plan::save(&made, &args.out)?;
+            eprint!("{}", plan_summary(&made));
+            return Ok(());
+        }
+        TaskName::Pack => {
+            bail!("--task pack is not available yet (extract, clear and replenish are)")
         }
     };
     bar.finish_and_clear();

@@ -167,3 +167,43 @@ fn candidates_follow_the_contract() {
     ]);
     assert!(msg.contains("expected WxH"), "{msg}");
 }
+
+#[test]
+fn simple_replenishment_places_a_new_object_that_stays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("plan.json");
+    cairn_ok(&[
+        "plan",
+        &scene("single-box"),
+        "--task",
+        "replenish",
+        "--size",
+        "40x120",
+        "--margin",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(p["task"], "replenish");
+    assert_eq!(
+        steps(&p),
+        vec![("place".to_string(), 2, "right".to_string())]
+    );
+    assert_eq!(
+        p["steps"][0]["pose"]["size"],
+        serde_json::json!([40.0, 80.0, 120.0])
+    );
+    assert_eq!(simulate("single-box", &out)["success"], true);
+    let msg = cairn_err(&[
+        "plan",
+        &scene("leaning-row"),
+        "--task",
+        "replenish",
+        "--size",
+        "40x120",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("no placement candidate is free"), "{msg}");
+}

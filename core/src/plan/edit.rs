@@ -44,7 +44,7 @@ pub enum EditError {
     NoStep { index: usize, len: usize },
     #[error("object {0} is not in the scene")]
     UnknownTarget(ObjectId),
-    #[error("a clear plan has no target to change")]
+    #[error("only an extract plan has a target to change")]
     NoTarget,
     #[error(transparent)]
     Predict(#[from] PredictError),
@@ -161,7 +161,7 @@ impl<'a> Editor<'a> {
                 }
                 match &mut next.task {
                     Task::Extract { target: t } => *t = target,
-                    Task::Clear => return Err(EditError::NoTarget),
+                    Task::Clear | Task::Replenish => return Err(EditError::NoTarget),
                 }
             }
         }

@@ -135,6 +135,8 @@ pub enum Task {
     Extract { target: ObjectId },
     /// Take everything out.
     Clear,
+    /// Put a new object on the shelf.
+    Replenish,
 }
 
 impl Task {
@@ -142,6 +144,7 @@ impl Task {
         match self {
             Task::Extract { .. } => "extract",
             Task::Clear => "clear",
+            Task::Replenish => "replenish",
         }
     }
 }
@@ -223,7 +226,7 @@ impl Plan {
             task: self.task.name().to_string(),
             target: match self.task {
                 Task::Extract { target } => Some(target),
-                Task::Clear => None,
+                Task::Clear | Task::Replenish => None,
             },
             planner: self.planner.clone(),
             steps: self
@@ -291,11 +294,14 @@ impl Plan {
                 Task::Clear
             }
             ("clear", _) => Task::Clear,
+            ("replenish", _) => Task::Replenish,
             (other, _) => {
                 problems.push(problem(
                     origin,
                     "task",
-                    format!("unknown task '{other}' (this Cairn runs extract and clear)"),
+                    format!(
+                        "unknown task '{other}' (this Cairn runs extract, clear and replenish)"
+                    ),
                 ));
                 Task::Clear
             }
@@ -494,6 +500,13 @@ pub fn check(plan: &Plan, scene: &Scene, origin: &Path) -> Vec<Problem> {
                     ),
                 ));
             }
+        }
+        Task::Replenish if !plan.steps.iter().any(|s| s.action == Action::Place) => {
+            problems.push(problem(
+                origin,
+                "steps",
+                "a replenish plan places no new object",
+            ));
         }
         _ => {}
     }

@@ -122,6 +122,15 @@ pub fn simulate(
     let done = match plan.task {
         Task::Extract { target } => !remaining.contains(&target),
         Task::Clear => remaining.is_empty(),
+        // Every placed object is still in the shelf.
+        Task::Replenish => plan
+            .steps
+            .iter()
+            .filter(|s| s.action == Action::Place)
+            .all(|s| {
+                twin.box_of(s.object)
+                    .is_some_and(|b| scene.shelf.contains(&b.center, 0.005))
+            }),
     };
     Ok(SimulationReport {
         success: done && reports.iter().all(|r| r.ok),
