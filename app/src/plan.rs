@@ -64,6 +64,9 @@ pub struct PlanArgs {
     /// The gripper fingers' thickness g, mm (with --task replenish).
     #[arg(long, default_value_t = 10.0)]
     margin: f64,
+    /// The goal bin (with --task pack).
+    #[arg(long)]
+    bin: Option<PathBuf>,
     /// Where to write the plan.
     #[arg(long)]
     out: PathBuf,
@@ -137,7 +140,13 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             return Ok(());
         }
         TaskName::Pack => {
-            bail!("--task pack is not available yet (extract, clear and replenish are)")
+            let bin = args
+                .bin
+                .as_ref()
+                .map_or("a bin".to_string(), |b| b.display().to_string());
+            bail!(
+                "cannot pack into {bin}: the pack task is not available yet (extract, clear and replenish are)"
+            )
         }
     };
     bar.finish_and_clear();

@@ -84,7 +84,8 @@ struct Outcome {
 }
 
 /// The i-th benchmark scene and its target: arrangement, size and disorganization cycle with the
-/// seed so that every kind of scene appears.
+/// seed so that every kind of scene appears. A layout the generator cannot make is redrawn from
+/// the same stream, so that the benchmark has as many scenes as asked for.
 fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId)> {
     let mut rng =
         ChaCha8Rng::seed_from_u64(opts.seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
@@ -93,30 +94,34 @@ fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId)> {
         Arrangement::Stacked,
         Arrangement::Random,
     ][i % 3];
-    let objects = rng.random_range(opts.min_objects..=opts.max_objects);
-    let disorganized = arrangement != Arrangement::Random && rng.random_bool(0.5);
-    let scene = generate(&GenerateOptions {
-        arrangement,
-        objects,
-        seed: rng.random(),
-        disorganized,
-        build: BuildOptions {
-            width: opts.width,
-            height: opts.height,
-            ..BuildOptions::default()
-        },
-    });
-    match scene {
-        Ok(scene) => {
-            let target = scene.objects[rng.random_range(0..scene.objects.len())].id;
-            Some((scene, target))
-        }
-        Err(e) => {
-            tracing::warn!("benchmark scene {i} skipped: {e}");
-            None
+    for _ in 0..REDRAWS {
+        let objects = rng.random_range(opts.min_objects..=opts.max_objects);
+        let disorganized = arrangement != Arrangement::Random && rng.random_bool(0.5);
+        let scene = generate(&GenerateOptions {
+            arrangement,
+            objects,
+            seed: rng.random(),
+            disorganized,
+            build: BuildOptions {
+                width: opts.width,
+                height: opts.height,
+                ..BuildOptions::default()
+            },
+        });
+        match scene {
+            Ok(scene) => {
+                let target = scene.objects[rng.random_range(0..scene.objects.len())].id;
+                return Some((scene, target));
+            }
+            Err(e) => tracing::debug!("benchmark scene {i} redrawn: {e}"),
         }
     }
+    tracing::warn!("benchmark scene {i} skipped after {REDRAWS} layouts failed");
+    None
 }
+
+/// Layouts tried for one benchmark scene.
+const REDRAWS: usize = 10;
 
 /// Runs every planner on every scene. `progress` is called once per finished scene.
 pub fn run(
