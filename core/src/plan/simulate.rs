@@ -70,6 +70,12 @@ pub fn simulate(
     for (index, step) in plan.steps.iter().enumerate() {
         let before = twin.boxes();
         let o = step.object;
+        let goal = || {
+            step.pose.ok_or(SimulateError::NoPose {
+                index,
+                action: step.action.name(),
+            })
+        };
         match step.action {
             Action::Extract => {
                 twin.pull_out(o, opts.speed);
@@ -84,21 +90,11 @@ pub fn simulate(
                 held.remove(&o);
             }
             Action::Move => {
-                let goal = step.pose.ok_or(SimulateError::NoPose {
-                    index,
-                    action: "move",
-                })?;
-                twin.drive(o, &goal, opts.speed);
+                twin.drive(o, &goal()?, opts.speed);
                 twin.release(o);
                 held.remove(&o);
             }
-            Action::Place => {
-                let goal = step.pose.ok_or(SimulateError::NoPose {
-                    index,
-                    action: "place",
-                })?;
-                twin.add_box(o, &goal);
-            }
+            Action::Place => twin.add_box(o, &goal()?),
             Action::Push | Action::Topple => {
                 return Err(SimulateError::Unsupported {
                     index,
