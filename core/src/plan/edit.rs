@@ -112,14 +112,6 @@ impl<'a> Editor<'a> {
         &self.plan
     }
 
-    pub fn can_undo(&self) -> bool {
-        !self.undo.is_empty()
-    }
-
-    pub fn can_redo(&self) -> bool {
-        !self.redo.is_empty()
-    }
-
     /// Applies an edit and reviews the result. An edit that cannot apply (a step that does not
     /// exist) changes nothing.
     pub fn apply(&mut self, edit: Edit) -> Result<Review, EditError> {

@@ -61,10 +61,6 @@ impl OrientedBox {
         (lo, hi)
     }
 
-    pub fn volume(&self) -> f64 {
-        self.size.x * self.size.y * self.size.z
-    }
-
     /// The box as a parry shape, centred on its own origin.
     pub fn cuboid(&self) -> Cuboid {
         Cuboid::new(self.half_extents().cast())

@@ -102,7 +102,6 @@ pub struct PhysicsTwin {
     ccd: CCDSolver,
     /// Each object's body and the box it was made from (for its size).
     objects: BTreeMap<ObjectId, (RigidBodyHandle, OrientedBox)>,
-    steps: usize,
 }
 
 impl PhysicsTwin {
@@ -137,7 +136,6 @@ impl PhysicsTwin {
             multibody_joints: MultibodyJointSet::new(),
             ccd: CCDSolver::new(),
             objects: BTreeMap::new(),
-            steps: 0,
         };
         twin.add_shelf(shelf);
         let mut sorted: Vec<_> = boxes.to_vec();
@@ -301,7 +299,6 @@ impl PhysicsTwin {
             &(),
             &(),
         );
-        self.steps += 1;
     }
 
     /// Steps for a simulated duration.
@@ -342,15 +339,6 @@ impl PhysicsTwin {
             steps: n,
             at_rest: false,
         }
-    }
-
-    /// Total steps taken since the world was made.
-    pub fn steps(&self) -> usize {
-        self.steps
-    }
-
-    pub fn contains(&self, id: ObjectId) -> bool {
-        self.objects.contains_key(&id)
     }
 
     /// Current pose of one object.

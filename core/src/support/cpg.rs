@@ -59,11 +59,6 @@ impl Cpg {
             .copied()
             .collect()
     }
-
-    /// The deepest level.
-    pub fn depth(&self) -> usize {
-        self.levels.values().copied().max().unwrap_or(0)
-    }
 }
 
 /// A safe extraction order for every object of a graph: levels by the longest chain of support
