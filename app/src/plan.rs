@@ -104,6 +104,7 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
                 ),
             };
             plan_extract(&scene, &name, target, planner, predictor.as_ref(), &config)
+                .map_err(anyhow::Error::from)
         }
         TaskName::Clear => {
             let planner = match args.planner {
@@ -120,24 +121,14 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
                 ),
             };
             plan_clear(&scene, &name, planner, predictor.as_ref(), &config)
+                .map_err(anyhow::Error::from)
         }
         TaskName::Replenish => {
             let Some((w, h)) = args.size else {
                 bail!("--task replenish needs --size WxH");
             };
-            bar.finish_and_clear();
-            let made = cairn_core::plan::replenish::plan_simple(
-                &scene,
-                &name,
-                w,
-                h,
-                args.depth,
-                args.margin,
-            )
-            .with_context(|| format!("cannot plan a replenishment for {}", args.scene.display()))?;
-            plan::save(&made, &args.out)?;
-            eprint!("{}", plan_summary(&made));
-            return Ok(());
+            cairn_core::plan::replenish::plan_simple(&scene, &name, w, h, args.depth, args.margin)
+                .map_err(anyhow::Error::from)
         }
         TaskName::Pack => {
             let bin = args
