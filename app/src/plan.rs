@@ -110,13 +110,9 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             let planner = match args.planner {
                 PlannerName::MultiStep => ClearPlanner::MultiStep,
                 PlannerName::HeightOrder => ClearPlanner::HeightOrder,
-                PlannerName::GraspOrder => {
-                    bail!(
-                        "the grasp-order planner is not available yet (use multi-step or height-order)"
-                    )
-                }
+                PlannerName::GraspOrder => ClearPlanner::GraspOrder,
                 other => bail!(
-                    "--planner {} extracts one target; clear with multi-step or height-order",
+                    "--planner {} extracts one target; clear with multi-step, grasp-order or height-order",
                     planner_flag(other)
                 ),
             };

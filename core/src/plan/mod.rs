@@ -6,6 +6,7 @@
 
 pub mod benchmark;
 pub mod edit;
+pub mod grasp_order;
 pub mod planners;
 pub mod replenish;
 pub mod simulate;

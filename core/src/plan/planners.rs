@@ -1,6 +1,6 @@
 //! Extraction planners of paper 000: single-step (the baseline of Table 3), multi-step
-//! (Algorithm 1) and bimanual (Algorithm 2), and shelf clearing by the multi-step rule and by the
-//! height order of paper 002.
+//! (Algorithm 1) and bimanual (Algorithm 2), and shelf clearing by the multi-step rule, by the
+//! height order of paper 002 and by the grasp order of paper 004.
 //!
 //! Planners look ahead in the physics twin: each pull is rehearsed there before it goes into the
 //! plan, and the next decision is made on the scene as the rehearsal left it, re-rendered, just as
@@ -64,6 +64,8 @@ pub enum ClearPlanner {
     MultiStep,
     /// Highest object first (paper 002's pick order).
     HeightOrder,
+    /// Paper 004's Algorithm 1 on the point cloud, recomputed after every grasp.
+    GraspOrder,
 }
 
 impl ClearPlanner {
@@ -71,6 +73,7 @@ impl ClearPlanner {
         match self {
             ClearPlanner::MultiStep => "multi-step",
             ClearPlanner::HeightOrder => "height-order",
+            ClearPlanner::GraspOrder => "grasp-order",
         }
     }
 }
@@ -81,6 +84,8 @@ pub enum PlanningError {
     UnknownTarget(ObjectId),
     #[error(transparent)]
     Predict(#[from] PredictError),
+    #[error("no object is visible in the depth image, yet objects {0:?} remain")]
+    NothingVisible(Vec<ObjectId>),
     #[error(
         "no object can be pulled safely: every candidate ({candidates:?}) would drop another \
          object (collapse score above {cp_max})"
@@ -374,6 +379,17 @@ pub fn plan_clear(
                 if r.contains(id) {
                     r.try_pull(id, Arm::Right, &[], false)?;
                 }
+            }
+        }
+        ClearPlanner::GraspOrder => {
+            // Like the paper's robot: grasp the first of the sequence, look again.
+            while !r.scene.objects.is_empty() {
+                let Some(first) = super::grasp_order::first(&r.scene) else {
+                    return Err(PlanningError::NothingVisible(
+                        r.scene.objects.iter().map(|o| o.id).collect(),
+                    ));
+                };
+                r.try_pull(first, Arm::Right, &[], false)?;
             }
         }
     }
@@ -676,7 +692,11 @@ mod tests {
     #[test]
     fn clearing_takes_everything_out_safely() {
         let scene = two_on_target();
-        for planner in [ClearPlanner::MultiStep, ClearPlanner::HeightOrder] {
+        for planner in [
+            ClearPlanner::MultiStep,
+            ClearPlanner::HeightOrder,
+            ClearPlanner::GraspOrder,
+        ] {
             let plan = plan_clear(
                 &scene,
                 "fig1",
