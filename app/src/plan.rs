@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use cairn_core::plan::planners::{
     ClearPlanner, ExtractPlanner, PlannerConfig, plan_clear, plan_extract,
 };
+use cairn_core::plan::replenish::{ReplenishRequest, plan_replenish};
 use cairn_core::plan::simulate::{SimulateOptions, simulate as run_simulation};
 use cairn_core::plan::{self, Plan};
 use cairn_core::scene::{self, ObjectId};
@@ -64,6 +65,10 @@ pub struct PlanArgs {
     /// The gripper fingers' thickness g, mm (with --task replenish).
     #[arg(long, default_value_t = 10.0)]
     margin: f64,
+    /// Replenish without consulting collapse prediction: move whatever is in the way unchecked
+    /// (paper 001's comparison).
+    #[arg(long)]
+    unchecked: bool,
     /// The goal bin (with --task pack).
     #[arg(long)]
     bin: Option<PathBuf>,
@@ -123,8 +128,14 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             let Some((w, h)) = args.size else {
                 bail!("--task replenish needs --size WxH");
             };
-            cairn_core::plan::replenish::plan_simple(&scene, &name, w, h, args.depth, args.margin)
-                .map_err(anyhow::Error::from)
+            let request = ReplenishRequest {
+                width: w,
+                height: h,
+                depth: args.depth,
+                margin: args.margin,
+            };
+            let consulted = (!args.unchecked).then_some(predictor.as_ref());
+            plan_replenish(&scene, &name, &request, consulted, &config).map_err(anyhow::Error::from)
         }
         TaskName::Pack => {
             let bin = args
@@ -241,7 +252,7 @@ pub struct BenchPlannersArgs {
 }
 
 /// Success rates the papers report, for the table.
-const PAPER_FIGURES: [(&str, &str); 3] = [
+const PAPER_FIGURES: [(&str, &str); 4] = [
     (
         "multi-step",
         "91.2 % (paper 000 Table 3, real robot, 3-10 objects)",
@@ -250,7 +261,14 @@ const PAPER_FIGURES: [(&str, &str); 3] = [
         "single-step",
         "85.0 % / 65.0 % (paper 000 Table 3, 3-5 / 10 objects)",
     ),
-    ("bimanual", "-"),
+    (
+        "replenish",
+        "68.0 %: 84.0 shelved, 57.5 stacked, 30.0 random (paper 001 Table 2)",
+    ),
+    (
+        "replenish unchecked",
+        "44.0 %: 60.0 shelved, 50.0 stacked, 0.0 random (paper 001 Table 2)",
+    ),
 ];
 
 pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
@@ -281,12 +299,17 @@ pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
             .iter()
             .map(|p| {
                 json!({
-                    "name": p.name,
+                    "name": p.planner.name(),
+                    "task": p.planner.task(),
                     "success_rate": (p.success_rate() * 1e4).round() / 1e4,
                     "mean_steps": (p.mean_steps * 100.0).round() / 100.0,
                     "mean_planning_ms": (p.mean_planning_ms * 10.0).round() / 10.0,
                     "successes": p.successes,
                     "no_plan": p.no_plan,
+                    "by_arrangement": p.by_arrangement.iter().map(|(a, ok, n)| {
+                        json!({"arrangement": a, "successes": ok, "scenes": n})
+                    }).collect::<Vec<_>>(),
+                    "variants": p.variants,
                 })
             })
             .collect();
@@ -307,22 +330,40 @@ pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
             seconds
         );
         println!(
-            "{:<12} {:>9} {:>8} {:>8} {:>11}   papers",
-            "planner", "success", "no plan", "steps", "plan (ms)"
+            "{:<20} {:>8} {:>8} {:>7} {:>10}  {:>22}   papers",
+            "planner", "success", "no plan", "steps", "plan (ms)", "shelved/stacked/random"
         );
         for p in &report.planners {
+            let name = p.planner.name();
             let paper = PAPER_FIGURES
                 .iter()
-                .find(|(n, _)| *n == p.name)
+                .find(|(n, _)| *n == name)
                 .map_or("-", |(_, f)| f);
+            let rate = |ok: usize, n: usize| {
+                if n == 0 {
+                    "-".to_string()
+                } else {
+                    format!("{:.0}", ok as f64 / n as f64 * 100.0)
+                }
+            };
+            let split: Vec<String> = p
+                .by_arrangement
+                .iter()
+                .map(|(_, ok, n)| rate(*ok, *n))
+                .collect();
             println!(
-                "{:<12} {:>8.1}% {:>8} {:>8.2} {:>11.1}   {paper}",
-                p.name,
+                "{:<20} {:>7.1}% {:>8} {:>7.2} {:>10.1}  {:>22}   {paper}",
+                name,
                 p.success_rate() * 100.0,
                 p.no_plan,
                 p.mean_steps,
-                p.mean_planning_ms
+                p.mean_planning_ms,
+                split.join(" / ")
             );
+        }
+        for p in report.planners.iter().filter(|p| p.variants.len() > 1) {
+            let made: Vec<String> = p.variants.iter().map(|(v, n)| format!("{v} {n}")).collect();
+            println!("{}: plans made by {}", p.planner.name(), made.join(", "));
         }
     }
     Ok(())

@@ -7,16 +7,31 @@ use crate::synth::{BoxesSpec, BuildOptions, SpecBox, build_scene};
 
 /// A settled, rendered scene of axis-aligned boxes given as (id, centre, size) in metres.
 pub fn built(boxes: &[(ObjectId, [f64; 3], [f64; 3])], width: u32, height: u32) -> Scene {
+    let turned: Vec<_> = boxes
+        .iter()
+        .map(|(id, c, s)| (*id, *c, *s, [0.0; 3]))
+        .collect();
+    built_turned(Shelf::default(), &turned, width, height)
+}
+
+/// Like [`built`] in the given shelf, each box also turned by XYZ Euler angles in degrees.
+pub fn built_turned(
+    shelf: Shelf,
+    boxes: &[(ObjectId, [f64; 3], [f64; 3], [f64; 3])],
+    width: u32,
+    height: u32,
+) -> Scene {
     let spec = BoxesSpec {
-        shelf: Shelf::default(),
+        shelf,
         boxes: boxes
             .iter()
-            .map(|(id, c, s)| SpecBox {
+            .map(|(id, c, s, r)| SpecBox {
                 id: *id,
                 label: format!("box-{id}"),
-                geometry: OrientedBox::axis_aligned(
+                geometry: OrientedBox::new(
                     Point3::new(c[0], c[1], c[2]),
                     Vector3::new(s[0], s[1], s[2]),
+                    crate::scene::rotation_from_euler_xyz_degrees(*r),
                 ),
             })
             .collect(),

@@ -119,7 +119,19 @@ fn bench_planners_reports_every_planner() {
         .iter()
         .map(|p| p["name"].as_str().unwrap())
         .collect();
-    assert_eq!(names, vec!["multi-step", "bimanual", "single-step"]);
+    assert_eq!(
+        names,
+        vec![
+            "multi-step",
+            "bimanual",
+            "single-step",
+            "clear multi-step",
+            "clear grasp-order",
+            "clear height-order",
+            "replenish",
+            "replenish unchecked",
+        ]
+    );
     for p in v["planners"].as_array().unwrap() {
         let rate = p["success_rate"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&rate));

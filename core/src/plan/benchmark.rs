@@ -6,11 +6,104 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::planners::{ExtractPlanner, PlannerConfig, plan_extract};
+use super::Plan;
+use super::planners::{ClearPlanner, ExtractPlanner, PlannerConfig, plan_clear, plan_extract};
+use super::replenish::{ReplenishRequest, plan_replenish};
 use super::simulate::{SimulateOptions, simulate};
 use crate::collapse::CollapsePredictor;
 use crate::scene::{ObjectId, Scene};
 use crate::synth::{Arrangement, BuildOptions, GenerateOptions, generate};
+
+/// One planner on one task, as the benchmark runs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchPlanner {
+    /// Take the scene's drawn target out.
+    Extract(ExtractPlanner),
+    /// Take everything out.
+    Clear(ClearPlanner),
+    /// Put one more of the target's kind on the shelf (paper 001), with or without consulting
+    /// collapse prediction.
+    Replenish { checked: bool },
+}
+
+impl BenchPlanner {
+    /// Every planner, extraction first (paper 000 Table 3), then clearing and replenishment
+    /// (paper 001 Table 2).
+    pub fn all() -> Vec<BenchPlanner> {
+        vec![
+            BenchPlanner::Extract(ExtractPlanner::MultiStep),
+            BenchPlanner::Extract(ExtractPlanner::Bimanual),
+            BenchPlanner::Extract(ExtractPlanner::SingleStep),
+            BenchPlanner::Clear(ClearPlanner::MultiStep),
+            BenchPlanner::Clear(ClearPlanner::GraspOrder),
+            BenchPlanner::Clear(ClearPlanner::HeightOrder),
+            BenchPlanner::Replenish { checked: true },
+            BenchPlanner::Replenish { checked: false },
+        ]
+    }
+
+    /// The task it runs: `extract`, `clear` or `replenish`.
+    pub fn task(self) -> &'static str {
+        match self {
+            BenchPlanner::Extract(_) => "extract",
+            BenchPlanner::Clear(_) => "clear",
+            BenchPlanner::Replenish { .. } => "replenish",
+        }
+    }
+
+    /// Unique among the benchmark's rows: extraction planners by their own name (CLI.md), the
+    /// others prefixed with their task.
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchPlanner::Extract(p) => p.name(),
+            BenchPlanner::Clear(ClearPlanner::MultiStep) => "clear multi-step",
+            BenchPlanner::Clear(ClearPlanner::GraspOrder) => "clear grasp-order",
+            BenchPlanner::Clear(ClearPlanner::HeightOrder) => "clear height-order",
+            BenchPlanner::Replenish { checked: true } => "replenish",
+            BenchPlanner::Replenish { checked: false } => "replenish unchecked",
+        }
+    }
+
+    fn plan(
+        self,
+        scene: &Scene,
+        target: ObjectId,
+        predictor: &dyn CollapsePredictor,
+        config: &PlannerConfig,
+    ) -> Result<Plan, String> {
+        match self {
+            BenchPlanner::Extract(p) => plan_extract(scene, "bench", target, p, predictor, config)
+                .map_err(|e| e.to_string()),
+            BenchPlanner::Clear(p) => {
+                plan_clear(scene, "bench", p, predictor, config).map_err(|e| e.to_string())
+            }
+            BenchPlanner::Replenish { checked } => {
+                let request = restock_request(scene, target).ok_or("target has no 3D box")?;
+                plan_replenish(
+                    scene,
+                    "bench",
+                    &request,
+                    checked.then_some(predictor),
+                    config,
+                )
+                .map_err(|e| e.to_string())
+            }
+        }
+    }
+}
+
+/// One more of the target's kind, standing upright: its front-view width and height, its depth,
+/// and a 10 mm finger margin.
+fn restock_request(scene: &Scene, target: ObjectId) -> Option<ReplenishRequest> {
+    let b = super::replenish::planner::upright(&scene.object(target)?.box3d?);
+    let (lo, hi) = b.aabb();
+    Some(ReplenishRequest {
+        width: (hi.x - lo.x) * 1000.0,
+        height: (hi.z - lo.z) * 1000.0,
+        depth: (hi.y - lo.y) * 1000.0,
+        margin: 10.0,
+    })
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchOptions {
@@ -21,7 +114,7 @@ pub struct BenchOptions {
     pub max_objects: usize,
     pub width: u32,
     pub height: u32,
-    pub planners: Vec<ExtractPlanner>,
+    pub planners: Vec<BenchPlanner>,
 }
 
 impl Default for BenchOptions {
@@ -35,11 +128,7 @@ impl Default for BenchOptions {
             // about boxes this size and makes the benchmark four times cheaper.
             width: 320,
             height: 240,
-            planners: vec![
-                ExtractPlanner::MultiStep,
-                ExtractPlanner::Bimanual,
-                ExtractPlanner::SingleStep,
-            ],
+            planners: BenchPlanner::all(),
         }
     }
 }
@@ -47,7 +136,7 @@ impl Default for BenchOptions {
 /// One planner's record over the benchmark.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerRecord {
-    pub name: &'static str,
+    pub planner: BenchPlanner,
     /// Scenes where the plan ran in the twin with nothing else moving.
     pub successes: usize,
     /// Scenes where the planner found no plan.
@@ -55,6 +144,12 @@ pub struct PlannerRecord {
     pub scenes: usize,
     pub mean_steps: f64,
     pub mean_planning_ms: f64,
+    /// (arrangement, successes, scenes) for shelved, stacked and random scenes, as paper 001
+    /// Table 2 reports them.
+    pub by_arrangement: Vec<(&'static str, usize, usize)>,
+    /// How many plans each variant of the planner made (replenishment: `simple`, `bimanual`,
+    /// `rearrangement`), by the plan's `planner` field.
+    pub variants: std::collections::BTreeMap<String, usize>,
 }
 
 impl PlannerRecord {
@@ -77,8 +172,9 @@ pub struct BenchReport {
 
 struct Outcome {
     planner: usize,
+    arrangement: &'static str,
+    variant: Option<String>,
     success: bool,
-    planned: bool,
     steps: usize,
     ms: f64,
 }
@@ -86,7 +182,7 @@ struct Outcome {
 /// The i-th benchmark scene and its target: arrangement, size and disorganization cycle with the
 /// seed so that every kind of scene appears. A layout the generator cannot make is redrawn from
 /// the same stream, so that the benchmark has as many scenes as asked for.
-fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId)> {
+fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId, Arrangement)> {
     let mut rng =
         ChaCha8Rng::seed_from_u64(opts.seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
     let arrangement = [
@@ -111,7 +207,7 @@ fn scene_at(opts: &BenchOptions, i: usize) -> Option<(Scene, ObjectId)> {
         match scene {
             Ok(scene) => {
                 let target = scene.objects[rng.random_range(0..scene.objects.len())].id;
-                return Some((scene, target));
+                return Some((scene, target, arrangement));
             }
             Err(e) => tracing::debug!("benchmark scene {i} redrawn: {e}"),
         }
@@ -134,15 +230,22 @@ pub fn run(
     let per_scene: Vec<Option<Vec<Outcome>>> = (0..opts.scenes)
         .into_par_iter()
         .map(|i| {
-            let result = scene_at(opts, i).map(|(scene, target)| {
+            let result = scene_at(opts, i).map(|(scene, target, arrangement)| {
                 opts.planners
                     .iter()
                     .enumerate()
                     .map(|(k, planner)| {
                         let start = Instant::now();
-                        let made =
-                            plan_extract(&scene, "bench", target, *planner, predictor, &config);
+                        let made = planner.plan(&scene, target, predictor, &config);
                         let ms = start.elapsed().as_secs_f64() * 1000.0;
+                        let outcome = |success, variant: Option<String>, steps| Outcome {
+                            planner: k,
+                            arrangement: arrangement.name(),
+                            variant,
+                            success,
+                            steps,
+                            ms,
+                        };
                         match made {
                             Ok(plan) => {
                                 let report = simulate(&scene, &plan, &sim);
@@ -170,13 +273,11 @@ pub fn run(
                                         steps.join("; ")
                                     );
                                 }
-                                Outcome {
-                                    planner: k,
-                                    success: report.is_ok_and(|r| r.success),
-                                    planned: true,
-                                    steps: plan.steps.len(),
-                                    ms,
-                                }
+                                outcome(
+                                    report.is_ok_and(|r| r.success),
+                                    Some(plan.planner.clone()),
+                                    plan.steps.len(),
+                                )
                             }
                             Err(e) => {
                                 tracing::debug!(
@@ -185,13 +286,7 @@ pub fn run(
                                     planner = planner.name(),
                                     "no plan: {e}"
                                 );
-                                Outcome {
-                                    planner: k,
-                                    success: false,
-                                    planned: false,
-                                    steps: 0,
-                                    ms,
-                                }
+                                outcome(false, None, 0)
                             }
                         }
                     })
@@ -212,7 +307,7 @@ pub fn run(
                 .flat_map(|v| v.iter())
                 .filter(|o| o.planner == k)
                 .collect();
-            let planned: Vec<&&Outcome> = mine.iter().filter(|o| o.planned).collect();
+            let planned: Vec<&&Outcome> = mine.iter().filter(|o| o.variant.is_some()).collect();
             let mean = |xs: &[f64]| {
                 if xs.is_empty() {
                     0.0
@@ -220,8 +315,30 @@ pub fn run(
                     xs.iter().sum::<f64>() / xs.len() as f64
                 }
             };
+            let by_arrangement = [
+                Arrangement::Shelved,
+                Arrangement::Stacked,
+                Arrangement::Random,
+            ]
+            .iter()
+            .map(|a| {
+                let here: Vec<&&Outcome> =
+                    mine.iter().filter(|o| o.arrangement == a.name()).collect();
+                (
+                    a.name(),
+                    here.iter().filter(|o| o.success).count(),
+                    here.len(),
+                )
+            })
+            .collect();
+            let mut variants = std::collections::BTreeMap::new();
+            for v in planned.iter().filter_map(|o| o.variant.clone()) {
+                *variants.entry(v).or_insert(0) += 1;
+            }
             PlannerRecord {
-                name: p.name(),
+                planner: *p,
+                by_arrangement,
+                variants,
                 successes: mine.iter().filter(|o| o.success).count(),
                 no_plan: mine.len() - planned.len(),
                 scenes: mine.len(),

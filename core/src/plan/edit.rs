@@ -248,6 +248,9 @@ impl<'a> Editor<'a> {
                     Action::Hold => held.push(step.object),
                     Action::Release => held.retain(|h| *h != step.object),
                     Action::Move | Action::Place | Action::Push | Action::Topple => {
+                        if step.action == Action::Move {
+                            held.push(step.object);
+                        }
                         if let (Some(pose), Some(slot)) = (
                             step.pose,
                             boxes.iter_mut().find(|(id, _)| *id == step.object),

@@ -47,7 +47,7 @@ pub enum Action {
     Hold,
     /// Let go of a held object.
     Release,
-    /// Carry the object to `pose` inside the shelf and let go.
+    /// Carry the object to `pose` inside the shelf; the arm keeps it there until a `release`.
     Move,
     /// Put a new object at `pose`.
     Place,
@@ -465,9 +465,16 @@ pub fn check(plan: &Plan, scene: &Scene, origin: &Path) -> Vec<Problem> {
                         format!("object {o} is held by the {arm} arm"),
                     ));
                 }
-                if s.action == Action::Extract {
-                    out.insert(o);
-                    holding.retain(|_, h| *h != o);
+                match s.action {
+                    Action::Extract => {
+                        out.insert(o);
+                        holding.retain(|_, h| *h != o);
+                    }
+                    // The arm that carried an object keeps it where it put it until a release.
+                    Action::Move if busy_with.is_none() => {
+                        holding.insert(s.arm, o);
+                    }
+                    _ => {}
                 }
             }
         }

@@ -84,7 +84,10 @@ pub enum PlanningError {
     UnknownTarget(ObjectId),
     #[error(transparent)]
     Predict(#[from] PredictError),
-    #[error("no object is visible in the depth image, yet objects {0:?} remain")]
+    #[error(
+        "no object is visible in the depth image, yet objects {0:?} remain (fallen out of the \
+         camera's view during earlier pulls)"
+    )]
     NothingVisible(Vec<ObjectId>),
     #[error(
         "no object can be pulled safely: every candidate ({candidates:?}) would drop another \

@@ -90,9 +90,8 @@ pub fn simulate(
                 held.remove(&o);
             }
             Action::Move => {
-                twin.drive(o, &goal()?, opts.speed);
-                twin.release(o);
-                held.remove(&o);
+                twin.carry(o, &goal()?, opts.speed);
+                held.insert(o);
             }
             Action::Place => twin.add_box(o, &goal()?),
             Action::Push | Action::Topple => {

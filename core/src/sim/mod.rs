@@ -271,6 +271,22 @@ impl PhysicsTwin {
         true
     }
 
+    /// Carries a held object to `goal` as a gripper does inside the shelf: lifted off what it
+    /// rests on, across (turning on the way), and lowered onto the goal, so that it does not
+    /// drag its support along by friction. The object stays held.
+    pub fn carry(&mut self, id: ObjectId, goal: &OrientedBox, speed: f64) -> bool {
+        let Some(start) = self.box_of(id) else {
+            return false;
+        };
+        let mut lifted = start;
+        lifted.center.z += PULL_LIFT;
+        let mut above_goal = *goal;
+        above_goal.center.z = above_goal.center.z.max(lifted.center.z) + PULL_LIFT;
+        self.drive(id, &lifted, speed);
+        self.drive(id, &above_goal, speed);
+        self.drive(id, goal, speed)
+    }
+
     /// Pulls an object out of the shelf's open front, as the papers' robot does: a small lift,
     /// then straight towards the camera until its back face has cleared the front edge, then it is
     /// taken out of the world.

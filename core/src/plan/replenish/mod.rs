@@ -13,7 +13,11 @@
 
 use std::fmt;
 
+pub mod planner;
+
 use crate::scene::{ObjectId, OrientedBox, Scene, Shelf};
+
+pub use planner::{ReplenishError, ReplenishRequest, plan_replenish};
 
 /// A rectangle in the front view: centre, width, height (mm, y down).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,12 +54,14 @@ impl FrontBox {
         self.y + self.h / 2.0
     }
 
-    /// Whether the two rectangles share area (touching edges do not count).
+    /// Whether the two rectangles share area, by more than half a millimetre each way: touching
+    /// edges do not count, nor do the slivers by which settled boxes lean into each other.
     pub fn overlaps(&self, other: &FrontBox) -> bool {
-        self.left() < other.right()
-            && other.left() < self.right()
-            && self.top() < other.bottom()
-            && other.top() < self.bottom()
+        const EPS: f64 = 0.5;
+        self.left() + EPS < other.right()
+            && other.left() + EPS < self.right()
+            && self.top() + EPS < other.bottom()
+            && other.top() + EPS < self.bottom()
     }
 
     /// Whether the rectangle lies within the shelf's front opening, give or take half a
@@ -234,66 +240,6 @@ pub fn candidates(scene: &Scene, w: f64, h: f64, g: f64) -> Vec<Candidate> {
     out
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum ReplenishError {
-    #[error("the new object's size and margin must be positive millimetres")]
-    BadSize,
-    #[error(
-        "no placement candidate is free and inside the shelf ({0} candidates); making room \
-         (bimanual replenishment) is not available yet"
-    )]
-    NoFreeCandidate(usize),
-}
-
-/// Simple replenishment (paper 001 2.3.1): a plan that places a new object of w x h mm (front
-/// view) and `depth` mm deep at the centre of a free placement candidate inside the shelf, the
-/// lowest one first (a resting place on the floor before one on a stack), then leftmost. The new
-/// object takes the next free id and the depth position of the object it goes beside.
-pub fn plan_simple(
-    scene: &Scene,
-    scene_name: &str,
-    w: f64,
-    h: f64,
-    depth: f64,
-    g: f64,
-) -> Result<super::Plan, ReplenishError> {
-    use super::{Action, Arm, Plan, Step, Task};
-    if !([w, h, depth].iter().all(|v| v.is_finite() && *v > 0.0) && g.is_finite() && g >= 0.0) {
-        return Err(ReplenishError::BadSize);
-    }
-    let all = candidates(scene, w, h, g);
-    let mut usable: Vec<&Candidate> = all.iter().filter(|c| c.free && c.inside).collect();
-    usable.sort_by(|a, b| {
-        b.area
-            .y
-            .total_cmp(&a.area.y)
-            .then(a.area.x.total_cmp(&b.area.x))
-    });
-    let Some(best) = usable.first() else {
-        return Err(ReplenishError::NoFreeCandidate(all.len()));
-    };
-    let beside = scene.object(best.object).and_then(|o| o.box3d);
-    let y = beside.map_or(depth / 2000.0 + 0.01, |b| b.center.y);
-    let bottom = (scene.shelf.height * 1000.0 - (best.area.y + best.area.h / 2.0)) / 1000.0;
-    let pose = OrientedBox::axis_aligned(
-        nalgebra::Point3::new(
-            best.area.x / 1000.0,
-            y,
-            bottom.max(0.0) + h / 2000.0 + 0.001,
-        ),
-        nalgebra::Vector3::new(w / 1000.0, depth / 1000.0, h / 1000.0),
-    );
-    let id = scene.objects.iter().map(|o| o.id).max().unwrap_or(0) + 1;
-    let mut step = Step::new(Action::Place, id, Arm::Right);
-    step.pose = Some(pose);
-    Ok(Plan {
-        scene: scene_name.to_string(),
-        task: Task::Replenish,
-        planner: "simple".to_string(),
-        steps: vec![step],
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,46 +339,5 @@ mod tests {
                 .all(|c| c.side == Side::Top)
         );
         assert!(find(3, Side::Top).free);
-    }
-}
-
-#[cfg(test)]
-mod replenish_tests {
-    use super::*;
-    use crate::plan::simulate::{SimulateOptions, simulate};
-
-    #[test]
-    fn a_new_book_goes_into_the_gap_and_stays() {
-        let scene = crate::testing::built(
-            &[
-                (1, [0.05, 0.1, 0.075], [0.04, 0.1, 0.15]),
-                (2, [0.094, 0.1, 0.075], [0.04, 0.1, 0.15]),
-            ],
-            160,
-            120,
-        );
-        let plan = plan_simple(&scene, "row", 40.0, 120.0, 100.0, 5.0).unwrap();
-        assert_eq!(plan.steps.len(), 1);
-        let pose = plan.steps[0].pose.unwrap();
-        assert_eq!(plan.steps[0].object, 3);
-        // Beside book 2, on the floor, inside the shelf.
-        assert!(pose.center.x > 0.114 && pose.center.x < 0.33);
-        assert!((pose.center.z - 0.061).abs() < 0.002, "{pose:?}");
-        assert!(crate::plan::check(&plan, &scene, std::path::Path::new("PLAN.json")).is_empty());
-        let report = simulate(&scene, &plan, &SimulateOptions::default()).unwrap();
-        assert!(report.success, "{report:?}");
-    }
-
-    #[test]
-    fn a_full_shelf_has_no_simple_place() {
-        let scene = crate::testing::built(&[(1, [0.165, 0.14, 0.16], [0.33, 0.2, 0.32])], 160, 120);
-        assert!(matches!(
-            plan_simple(&scene, "full", 40.0, 120.0, 100.0, 5.0),
-            Err(ReplenishError::NoFreeCandidate(_))
-        ));
-        assert_eq!(
-            plan_simple(&scene, "full", -1.0, 1.0, 1.0, 1.0),
-            Err(ReplenishError::BadSize)
-        );
     }
 }
