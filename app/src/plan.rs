@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
+use cairn_core::plan::pack::{Bin, PackConfig, plan_pack};
 use cairn_core::plan::planners::{
     ClearPlanner, ExtractPlanner, PlannerConfig, plan_clear, plan_extract,
 };
@@ -69,7 +70,8 @@ pub struct PlanArgs {
     /// (paper 001's comparison).
     #[arg(long)]
     unchecked: bool,
-    /// The goal bin (with --task pack).
+    /// The goal bin (with --task pack): `{"origin": [x, y, z], "size": [w, d, h], "wall": t}` in
+    /// mm, origin at the inner front-left-bottom corner.
     #[arg(long)]
     bin: Option<PathBuf>,
     /// Where to write the plan.
@@ -93,6 +95,11 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
     let predictor = args.predictor.build()?;
     let config = PlannerConfig::default();
     let name = args.scene.display().to_string();
+    let bin = match (&args.task, &args.bin) {
+        (TaskName::Pack, Some(path)) => Some(Bin::load(path, &scene)?),
+        (TaskName::Pack, None) => bail!("--task pack needs --bin BIN.json"),
+        _ => None,
+    };
     let bar = crate::progress::spinner(format!("planning ({:?})", args.planner));
     let made = match args.task {
         TaskName::Extract => {
@@ -138,13 +145,27 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
             plan_replenish(&scene, &name, &request, consulted, &config).map_err(anyhow::Error::from)
         }
         TaskName::Pack => {
-            let bin = args
-                .bin
-                .as_ref()
-                .map_or("a bin".to_string(), |b| b.display().to_string());
-            bail!(
-                "cannot pack into {bin}: the pack task is not available yet (extract, clear and replenish are)"
+            let bin = bin.expect("loaded above for --task pack");
+            let order = match args.planner {
+                PlannerName::MultiStep => ClearPlanner::MultiStep,
+                PlannerName::GraspOrder => ClearPlanner::GraspOrder,
+                PlannerName::HeightOrder => ClearPlanner::HeightOrder,
+                other => bail!(
+                    "--planner {} extracts one target; pack in the order of multi-step, \
+                     grasp-order or height-order",
+                    planner_flag(other)
+                ),
+            };
+            plan_pack(
+                &scene,
+                &name,
+                &bin,
+                order,
+                predictor.as_ref(),
+                &config,
+                &PackConfig::default(),
             )
+            .map_err(anyhow::Error::from)
         }
     };
     bar.finish_and_clear();
@@ -211,7 +232,15 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
                 })
             })
             .collect();
-        let doc = json!({"success": report.success, "steps": steps, "remaining": report.remaining});
+        let mut doc =
+            json!({"success": report.success, "steps": steps, "remaining": report.remaining});
+        if let Some(p) = &report.pack {
+            doc["pack"] = json!({
+                "goals": p.goals,
+                "filled": p.filled,
+                "unoccupied_volume": (p.unoccupied * 1e4).round() / 1e4,
+            });
+        }
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         for (s, step) in report.steps.iter().zip(&plan.steps) {
@@ -230,6 +259,14 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
                     moved.join(", ")
                 );
             }
+        }
+        if let Some(p) = &report.pack {
+            println!(
+                "bin: {} of {} goal poses filled, {:.1} % of the goal volume unoccupied",
+                p.filled,
+                p.goals,
+                p.unoccupied * 100.0
+            );
         }
         println!("{}", if report.success { "success" } else { "failure" });
     }

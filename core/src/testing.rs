@@ -14,10 +14,13 @@ pub fn built(boxes: &[(ObjectId, [f64; 3], [f64; 3])], width: u32, height: u32) 
     built_turned(Shelf::default(), &turned, width, height)
 }
 
-/// Like [`built`] in the given shelf, each box also turned by XYZ Euler angles in degrees.
+/// A box as (id, centre, size, XYZ Euler angles in degrees), metres.
+pub type TurnedBox = (ObjectId, [f64; 3], [f64; 3], [f64; 3]);
+
+/// Like [`built`] in the given shelf, each box also turned.
 pub fn built_turned(
     shelf: Shelf,
-    boxes: &[(ObjectId, [f64; 3], [f64; 3], [f64; 3])],
+    boxes: &[TurnedBox],
     width: u32,
     height: u32,
 ) -> Scene {

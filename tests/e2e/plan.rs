@@ -207,7 +207,9 @@ fn simple_replenishment_places_a_new_object_that_stays() {
         serde_json::json!([40.0, 80.0, 120.0])
     );
     assert_eq!(simulate("single-box", &out)["success"], true);
-    let msg = cairn_err(&[
+    // In the leaning row every candidate is taken; the one right of book 3 only by the leaning
+    // book, which one arm stands up out of the way and holds while the other places.
+    cairn_ok(&[
         "plan",
         &scene("leaning-row"),
         "--task",
@@ -217,5 +219,68 @@ fn simple_replenishment_places_a_new_object_that_stays() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(msg.contains("no placement candidate is free"), "{msg}");
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(p["planner"], "bimanual");
+    assert_eq!(
+        steps(&p),
+        vec![
+            ("move".to_string(), 4, "left".to_string()),
+            ("place".to_string(), 5, "right".to_string()),
+            ("release".to_string(), 4, "left".to_string()),
+        ]
+    );
+    assert_eq!(simulate("leaning-row", &out)["success"], true);
+    let msg = cairn_err(&[
+        "plan",
+        &scene("leaning-row"),
+        "--task",
+        "replenish",
+        "--size",
+        "300x300",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(msg.contains("no way to place the new object"), "{msg}");
+}
+
+#[test]
+fn packing_fills_every_goal_of_the_bin() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("pack.json");
+    let bin = root().join("assets").join("bin-beside-shelf.json");
+    cairn_ok(&[
+        "plan",
+        &scene("two-on-target"),
+        "--task",
+        "pack",
+        "--bin",
+        bin.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(p["task"], "pack");
+    assert_eq!(p["bin"]["size"], serde_json::json!([330.0, 280.0, 150.0]));
+    let actions: Vec<String> = steps(&p).into_iter().map(|(a, _, _)| a).collect();
+    assert_eq!(actions.len(), 12);
+    assert!(actions.chunks(3).all(|c| c == ["extract", "place", "push"]));
+    let report = simulate("two-on-target", &out);
+    assert_eq!(report["success"], true, "{report}");
+    assert_eq!(report["pack"]["filled"], 4);
+    let bad = tmp.path().join("bin.json");
+    std::fs::write(&bad, r#"{"origin": [460, 0, 0], "size": [330, -1, 150]}"#).unwrap();
+    let msg = cairn_err(&[
+        "plan",
+        &scene("two-on-target"),
+        "--task",
+        "pack",
+        "--bin",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        msg.contains("bin.json: size: must be three positive"),
+        "{msg}"
+    );
 }

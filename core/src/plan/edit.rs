@@ -153,7 +153,9 @@ impl<'a> Editor<'a> {
                 }
                 match &mut next.task {
                     Task::Extract { target: t } => *t = target,
-                    Task::Clear | Task::Replenish => return Err(EditError::NoTarget),
+                    Task::Clear | Task::Replenish | Task::Pack { .. } => {
+                        return Err(EditError::NoTarget);
+                    }
                 }
             }
         }

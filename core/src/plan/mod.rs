@@ -7,6 +7,7 @@
 pub mod benchmark;
 pub mod edit;
 pub mod grasp_order;
+pub mod pack;
 pub mod planners;
 pub mod replenish;
 pub mod simulate;
@@ -121,7 +122,7 @@ impl Step {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Task {
     /// Take one target out.
     Extract { target: ObjectId },
@@ -129,6 +130,8 @@ pub enum Task {
     Clear,
     /// Put a new object on the shelf.
     Replenish,
+    /// Move every object into a goal bin.
+    Pack { bin: pack::Bin },
 }
 
 impl Task {
@@ -137,6 +140,7 @@ impl Task {
             Task::Extract { .. } => "extract",
             Task::Clear => "clear",
             Task::Replenish => "replenish",
+            Task::Pack { .. } => "pack",
         }
     }
 }
@@ -176,6 +180,9 @@ struct PlanJson {
     task: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     target: Option<ObjectId>,
+    /// The goal bin of a pack plan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    bin: Option<pack::BinJson>,
     #[serde(default)]
     planner: String,
     steps: Vec<StepJson>,
@@ -218,7 +225,11 @@ impl Plan {
             task: self.task.name().to_string(),
             target: match self.task {
                 Task::Extract { target } => Some(target),
-                Task::Clear | Task::Replenish => None,
+                _ => None,
+            },
+            bin: match &self.task {
+                Task::Pack { bin } => Some(bin.to_json()),
+                _ => None,
             },
             planner: self.planner.clone(),
             steps: self
@@ -276,6 +287,19 @@ impl Plan {
         })?;
         let mut problems = Vec::new();
         let task = match (file.task.as_str(), file.target) {
+            ("pack", _) => match &file.bin {
+                Some(j) => match pack::Bin::from_json(j, origin, "bin") {
+                    Ok(bin) => Task::Pack { bin },
+                    Err(found) => {
+                        problems.extend(found);
+                        Task::Clear
+                    }
+                },
+                None => {
+                    problems.push(problem(origin, "bin", "a pack plan names its goal bin"));
+                    Task::Clear
+                }
+            },
             ("extract", Some(target)) => Task::Extract { target },
             ("extract", None) => {
                 problems.push(problem(
@@ -292,7 +316,7 @@ impl Plan {
                     origin,
                     "task",
                     format!(
-                        "unknown task '{other}' (this Cairn runs extract, clear and replenish)"
+                        "unknown task '{other}' (this Cairn runs extract, clear, replenish and pack)"
                     ),
                 ));
                 Task::Clear
@@ -498,6 +522,47 @@ pub fn check(plan: &Plan, scene: &Scene, origin: &Path) -> Vec<Problem> {
                         left.join(", ")
                     ),
                 ));
+            }
+        }
+        Task::Pack { bin } => {
+            problems.extend(bin.shelf_problem(scene, origin, "bin"));
+            let left: Vec<String> = known
+                .iter()
+                .filter(|o| !out.contains(o) && !placed.contains(o))
+                .map(ToString::to_string)
+                .collect();
+            if !left.is_empty() {
+                problems.push(problem(
+                    origin,
+                    "steps",
+                    format!(
+                        "a pack plan leaves objects {} in the shelf",
+                        left.join(", ")
+                    ),
+                ));
+            }
+            if !out.is_empty() {
+                let lost: Vec<String> = out.iter().map(ToString::to_string).collect();
+                problems.push(problem(
+                    origin,
+                    "steps",
+                    format!(
+                        "objects {} are taken out but never placed in the bin",
+                        lost.join(", ")
+                    ),
+                ));
+            }
+            for (i, s) in plan.steps.iter().enumerate() {
+                if matches!(s.action, Action::Place | Action::Push)
+                    && let Some(p) = s.pose
+                    && !bin.contains(&p.center, 0.005)
+                {
+                    problems.push(problem(
+                        origin,
+                        format!("steps[{i}].pose"),
+                        format!("takes object {} outside the goal bin", s.object),
+                    ));
+                }
             }
         }
         Task::Replenish if !plan.steps.iter().any(|s| s.action == Action::Place) => {

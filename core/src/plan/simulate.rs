@@ -23,6 +23,8 @@ pub struct SimulationReport {
     pub steps: Vec<StepReport>,
     /// Objects still in the shelf at the end.
     pub remaining: Vec<ObjectId>,
+    /// For a pack plan: how the bin turned out.
+    pub pack: Option<super::pack::PackReport>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -48,8 +50,6 @@ impl Default for SimulateOptions {
 pub enum SimulateError {
     #[error("the scene has objects without 3D boxes ({0:?}); the physics twin needs them")]
     NeedsBoxes(Vec<ObjectId>),
-    #[error("step {index}: {action} steps cannot be simulated yet")]
-    Unsupported { index: usize, action: &'static str },
     #[error("step {index}: a {action} step needs a pose")]
     NoPose { index: usize, action: &'static str },
 }
@@ -65,6 +65,11 @@ pub fn simulate(
         return Err(SimulateError::NeedsBoxes(missing));
     }
     let mut twin = PhysicsTwin::new(&scene.shelf, &scene.boxes(), &opts.sim);
+    if let Task::Pack { bin } = &plan.task {
+        for w in bin.walls() {
+            twin.add_fixture(&w);
+        }
+    }
     let mut held: BTreeSet<ObjectId> = BTreeSet::new();
     let mut reports = Vec::with_capacity(plan.steps.len());
     for (index, step) in plan.steps.iter().enumerate() {
@@ -94,11 +99,12 @@ pub fn simulate(
                 held.insert(o);
             }
             Action::Place => twin.add_box(o, &goal()?),
-            Action::Push | Action::Topple => {
-                return Err(SimulateError::Unsupported {
-                    index,
-                    action: step.action.name(),
-                });
+            Action::Push => {
+                twin.push(o, &goal()?.center, super::pack::PUSH_SPEED);
+            }
+            Action::Topple => {
+                let now = twin.box_of(o).map_or(goal()?.center, |b| b.center);
+                twin.topple(o, &(goal()?.center - now), super::pack::PUSH_SPEED);
             }
         }
         twin.settle();
@@ -113,7 +119,14 @@ pub fn simulate(
             moved,
         });
     }
-    let remaining: Vec<ObjectId> = twin.boxes().iter().map(|(id, _)| *id).collect();
+    let shelf = &scene.shelf;
+    let remaining: Vec<ObjectId> = twin
+        .boxes()
+        .iter()
+        .filter(|(_, b)| shelf.contains(&b.center, 0.005))
+        .map(|(id, _)| *id)
+        .collect();
+    let mut pack = None;
     let done = match plan.task {
         Task::Extract { target } => !remaining.contains(&target),
         Task::Clear => remaining.is_empty(),
@@ -124,12 +137,28 @@ pub fn simulate(
             .filter(|s| s.action == Action::Place)
             .all(|s| {
                 twin.box_of(s.object)
-                    .is_some_and(|b| scene.shelf.contains(&b.center, 0.005))
+                    .is_some_and(|b| shelf.contains(&b.center, 0.005))
             }),
+        // Every goal pose (the last pose each object was sent to) is filled (eq. 1).
+        Task::Pack { .. } => {
+            let mut goals: Vec<(ObjectId, crate::scene::OrientedBox)> = Vec::new();
+            for s in &plan.steps {
+                if let (Action::Place | Action::Push, Some(p)) = (s.action, s.pose) {
+                    goals.retain(|(o, _)| *o != s.object);
+                    goals.push((s.object, p));
+                }
+            }
+            let goals: Vec<_> = goals.into_iter().map(|(_, g)| g).collect();
+            let report = super::pack::judge(&goals, &twin.boxes());
+            let full = report.filled == report.goals && remaining.is_empty();
+            pack = Some(report);
+            full
+        }
     };
     Ok(SimulationReport {
         success: done && reports.iter().all(|r| r.ok),
         steps: reports,
         remaining,
+        pack,
     })
 }

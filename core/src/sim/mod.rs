@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use rapier3d::prelude::*;
 
 use crate::scene::{ObjectId, OrientedBox, Shelf};
@@ -75,7 +75,10 @@ const SOLVER_ITERATIONS: usize = 8;
 /// Typical object size, metres.
 const LENGTH_UNIT: f32 = 0.1;
 /// Thickness of the shelf's fixed walls, metres; thick enough that nothing tunnels through.
-const WALL: f32 = 0.1;
+pub const SHELF_WALL: f64 = 0.1;
+const WALL: f32 = SHELF_WALL as f32;
+/// Half the side of the pushing fingertip, metres.
+const FINGER: f64 = 0.005;
 /// A catch floor under the shelf, so that an object pushed off the front comes to rest.
 const GROUND_BELOW_SHELF: f32 = 0.25;
 
@@ -285,6 +288,117 @@ impl PhysicsTwin {
         self.drive(id, &lifted, speed);
         self.drive(id, &above_goal, speed);
         self.drive(id, goal, speed)
+    }
+
+    /// Adds a fixed box to the world, such as a wall of a goal bin.
+    pub fn add_fixture(&mut self, b: &OrientedBox) {
+        let collider = ColliderBuilder::new(SharedShape::new(b.cuboid()))
+            .position(b.pose_f32(&Isometry3::identity()))
+            .friction(self.params.friction)
+            .restitution(self.params.restitution)
+            .build();
+        self.colliders.insert(collider);
+    }
+
+    /// Pushes an object horizontally with a fingertip until its centre has travelled to `goal`'s
+    /// x and y, as a non-prehensile push does: the finger meets the face opposite the direction
+    /// of travel a third of the way up, so that the object slides rather than tips, and whatever
+    /// is in the way is shoved too. The push watches the object and stops when it has arrived,
+    /// as a robot pushing under visual feedback does, or after twice the distance. False when
+    /// there is no such object or nothing to push.
+    pub fn push(&mut self, id: ObjectId, goal: &Point3<f64>, speed: f64) -> bool {
+        let Some(b) = self.box_of(id) else {
+            return false;
+        };
+        let mut travel = goal - b.center;
+        travel.z = 0.0;
+        let (lo, hi) = b.aabb();
+        self.finger_sweep(
+            &b,
+            travel * 2.0,
+            lo.z + (hi.z - lo.z) / 3.0,
+            speed,
+            Some((id, travel)),
+        )
+    }
+
+    /// Tips an object over by pushing near its top edge along `direction` (horizontal) until it
+    /// has turned past its edge, then lets it fall and settle where it lands.
+    pub fn topple(&mut self, id: ObjectId, direction: &nalgebra::Vector3<f64>, speed: f64) -> bool {
+        let Some(b) = self.box_of(id) else {
+            return false;
+        };
+        let mut d = nalgebra::Vector3::new(direction.x, direction.y, 0.0);
+        if d.norm() < 1e-9 {
+            return false;
+        }
+        d.normalize_mut();
+        let (lo, hi) = b.aabb();
+        let height = hi.z - lo.z;
+        // Far enough to carry the top edge past the far bottom edge.
+        let reach = height + (hi - lo).xy().norm();
+        self.finger_sweep(&b, d * reach, hi.z - 0.1 * height, speed, None)
+    }
+
+    /// A fingertip starts just behind the box's face opposite `travel`, at height `z`, and moves
+    /// by `travel` plus its start-up gap, or until object `until.0` has moved by `until.1`; then
+    /// it is taken away.
+    fn finger_sweep(
+        &mut self,
+        b: &OrientedBox,
+        travel: nalgebra::Vector3<f64>,
+        z: f64,
+        speed: f64,
+        until: Option<(ObjectId, nalgebra::Vector3<f64>)>,
+    ) -> bool {
+        let distance = travel.norm();
+        if distance < 1e-6 {
+            return false;
+        }
+        let d = travel / distance;
+        // How far the box reaches from its centre along d.
+        let reach: f64 = (0..3)
+            .map(|k| {
+                let axis = b.rotation * nalgebra::Vector3::ith(k, 1.0);
+                axis.dot(&d).abs() * b.size[k] / 2.0
+            })
+            .sum();
+        let gap = 0.003;
+        let start = Point3::new(b.center.x, b.center.y, z) - d * (reach + FINGER + gap);
+        let body = RigidBodyBuilder::kinematic_position_based()
+            .translation(vector![start.x as f32, start.y as f32, start.z as f32])
+            .build();
+        let handle = self.bodies.insert(body);
+        let collider = ColliderBuilder::cuboid(FINGER as f32, FINGER as f32, FINGER as f32)
+            .friction(self.params.friction)
+            .build();
+        self.colliders
+            .insert_with_parent(collider, handle, &mut self.bodies);
+        let total = distance + gap;
+        let steps = ((total / (speed * f64::from(self.params.dt))).ceil() as usize).max(1);
+        for k in 1..=steps {
+            let p = start + d * (total * k as f64 / steps as f64);
+            self.bodies[handle]
+                .set_next_kinematic_translation(vector![p.x as f32, p.y as f32, p.z as f32]);
+            self.step();
+            if let Some((id, wanted)) = until {
+                let arrived = self.box_of(id).is_none_or(|now| {
+                    (now.center - b.center).dot(&wanted) >= wanted.norm_squared()
+                });
+                if arrived {
+                    break;
+                }
+            }
+        }
+        self.bodies.remove(
+            handle,
+            &mut self.islands,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            true,
+        );
+        true
     }
 
     /// Pulls an object out of the shelf's open front, as the papers' robot does: a small lift,
