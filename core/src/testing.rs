@@ -18,12 +18,7 @@ pub fn built(boxes: &[(ObjectId, [f64; 3], [f64; 3])], width: u32, height: u32) 
 pub type TurnedBox = (ObjectId, [f64; 3], [f64; 3], [f64; 3]);
 
 /// Like [`built`] in the given shelf, each box also turned.
-pub fn built_turned(
-    shelf: Shelf,
-    boxes: &[TurnedBox],
-    width: u32,
-    height: u32,
-) -> Scene {
+pub fn built_turned(shelf: Shelf, boxes: &[TurnedBox], width: u32, height: u32) -> Scene {
     let spec = BoxesSpec {
         shelf,
         boxes: boxes
