@@ -23,4 +23,4 @@ done
 gen shelved-disorganized shelved 8 4 --disorganized
 gen stacked-disorganized stacked 8 4 --disorganized
 # The scene the workbench opens when given none.
-gen default stacked 8 7
+gen default stacked 8 8

@@ -1,6 +1,6 @@
-//! `cairn`: the command line (and, later, the workbench). Scripts and CI rely on its command names
-//! and JSON fields, so they change only by addition; this binary is the only place that turns
-//! core errors into exit codes and one-line messages.
+//! `cairn`: the workbench (with no command, or `cairn open`) and the command line. Scripts and CI
+//! rely on its command names and JSON fields, so they change only by addition; this binary is the
+//! only place that turns core errors into exit codes and one-line messages.
 
 mod inspect;
 mod plan;
@@ -25,12 +25,21 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
     about = "See and correct a robot's extraction plan before it runs"
 )]
 struct Cli {
+    /// Without a command, the workbench opens on the built-in default scene.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Open the workbench on a scene folder, optionally with a plan.
+    Open {
+        /// Scene folder.
+        scene: PathBuf,
+        /// A plan to load (PLAN.json).
+        #[arg(long)]
+        plan: Option<PathBuf>,
+    },
     /// Build a scene from a BOXES.json list: settle, render, compute ground truth.
     Build(scenes::BuildArgs),
     /// Generate a random scene in one of the papers' arrangements.
@@ -85,6 +94,22 @@ fn main() -> ExitCode {
         )
         .init();
     let result = match cli.command {
+        None => cairn_app::workbench::run(None, None),
+        Some(command) => run(command),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, the whole chain of causes: scripts grep it, people read it.
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Open { scene, plan } => cairn_app::workbench::run(Some(scene), plan),
         Command::Build(args) => scenes::build(&args),
         Command::Generate(args) => scenes::generate(&args),
         Command::Inspect { scene, json } => inspect::run(&scene, json),
@@ -95,13 +120,5 @@ fn main() -> ExitCode {
         Command::Simulate(args) => plan::simulate(&args),
         Command::Bench(BenchCommand::Planners(args)) => plan::bench_planners(&args),
         Command::Candidates(args) => plan::candidates(&args),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            // One line, the whole chain of causes: scripts grep it, people read it.
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
     }
 }

@@ -2,6 +2,7 @@
 //! reviews its safety before the user goes on, and every edit can be undone and redone.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use super::{Action, Arm, GraspKind, Plan, Risk, Step, Task, check};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
@@ -84,10 +85,11 @@ impl Review {
     }
 }
 
-/// A plan under edit, with its history.
-pub struct Editor<'a> {
-    scene: &'a Scene,
-    predictor: &'a dyn CollapsePredictor,
+/// A plan under edit, with its history. It owns (shares) its scene and predictor, so that a
+/// front end can hand it to a worker thread while an edit is reviewed.
+pub struct Editor {
+    scene: Arc<Scene>,
+    predictor: Arc<dyn CollapsePredictor>,
     config: SupportConfig,
     cp_max: f64,
     plan: Plan,
@@ -95,8 +97,8 @@ pub struct Editor<'a> {
     redo: Vec<Plan>,
 }
 
-impl<'a> Editor<'a> {
-    pub fn new(scene: &'a Scene, plan: Plan, predictor: &'a dyn CollapsePredictor) -> Self {
+impl Editor {
+    pub fn new(scene: Arc<Scene>, plan: Plan, predictor: Arc<dyn CollapsePredictor>) -> Self {
         Self {
             scene,
             predictor,
@@ -110,6 +112,18 @@ impl<'a> Editor<'a> {
 
     pub fn plan(&self) -> &Plan {
         &self.plan
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    pub fn can_undo(&self) -> bool {
+        !self.undo.is_empty()
+    }
+
+    pub fn can_redo(&self) -> bool {
+        !self.redo.is_empty()
     }
 
     /// Applies an edit and reviews the result. An edit that cannot apply (a step that does not
@@ -191,7 +205,7 @@ impl<'a> Editor<'a> {
     /// Checks the order, then walks the steps on the predicted scene: before each extract, what
     /// the object still holds up and what pulling it would put at risk.
     fn review_plan(&self, plan: &mut Plan) -> Result<Review, EditError> {
-        let problems = check(plan, self.scene, Path::new(&plan.scene));
+        let problems = check(plan, &self.scene, Path::new(&plan.scene));
         let mut hazards = Vec::new();
         let mut risks = Vec::with_capacity(plan.steps.len());
         let mut boxes = self.scene.boxes();
@@ -202,8 +216,8 @@ impl<'a> Editor<'a> {
             if present {
                 match step.action {
                     Action::Extract => {
-                        let state = render_state(self.scene, &boxes);
-                        let analysis = analyse(&state, self.predictor, &self.config)?;
+                        let state = render_state(&self.scene, &boxes);
+                        let analysis = analyse(&state, self.predictor.as_ref(), &self.config)?;
                         let supported: Vec<ObjectId> = analysis
                             .graph
                             .supported(step.object)
@@ -307,7 +321,7 @@ mod tests {
     fn the_planned_order_is_safe() {
         let scene = column();
         let predictor = GeometricPredictor::default();
-        let mut e = Editor::new(&scene, safe_plan(), &predictor);
+        let mut e = Editor::new(Arc::new(scene), safe_plan(), Arc::new(predictor));
         let review = e.review().unwrap();
         assert!(review.is_safe(), "{review:?}");
         assert_eq!(review.risks.len(), 3);
@@ -317,7 +331,7 @@ mod tests {
     fn reordering_into_danger_is_reported_and_undone() {
         let scene = column();
         let predictor = GeometricPredictor::default();
-        let mut e = Editor::new(&scene, safe_plan(), &predictor);
+        let mut e = Editor::new(Arc::new(scene), safe_plan(), Arc::new(predictor));
         // Pull the bottom box first.
         let review = e.apply(Edit::Reorder { from: 2, to: 0 }).unwrap();
         assert_eq!(order(&e), vec![1, 3, 2]);
@@ -354,7 +368,7 @@ mod tests {
     fn delete_insert_arm_grasp_and_target() {
         let scene = column();
         let predictor = GeometricPredictor::default();
-        let mut e = Editor::new(&scene, safe_plan(), &predictor);
+        let mut e = Editor::new(Arc::new(scene), safe_plan(), Arc::new(predictor));
         // Deleting the first step leaves the middle box pulled from under the top one.
         let review = e.apply(Edit::Delete { index: 0 }).unwrap();
         assert_eq!(order(&e), vec![2, 1]);

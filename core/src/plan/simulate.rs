@@ -14,6 +14,8 @@ pub struct StepReport {
     pub ok: bool,
     /// The other objects that moved more than the threshold, with their displacement (metres).
     pub moved: Vec<(ObjectId, f64)>,
+    /// Every object's pose once the step has settled (taken-out objects are gone).
+    pub after: Vec<(ObjectId, crate::scene::OrientedBox)>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -108,7 +110,8 @@ pub fn simulate(
             }
         }
         twin.settle();
-        let moved: Vec<(ObjectId, f64)> = motions(&before, &twin.boxes())
+        let after = twin.boxes();
+        let moved: Vec<(ObjectId, f64)> = motions(&before, &after)
             .into_iter()
             .filter(|m| m.id != o && m.displacement > opts.moved_threshold)
             .map(|m| (m.id, m.displacement))
@@ -117,6 +120,7 @@ pub fn simulate(
             index,
             ok: moved.is_empty(),
             moved,
+            after,
         });
     }
     let shelf = &scene.shelf;

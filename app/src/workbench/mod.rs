@@ -1,0 +1,715 @@
+//! The workbench: an eframe/egui desktop app in immediate mode. Everything on screen is derived
+//! each frame from the state below (the document, the plan under edit, the settings); slow work
+//! (prediction, planning, edit reviews, simulation) runs on worker threads and lands back here.
+//!
+//! Panels are small modules with their own state and one `ui` function: `scene_view` (the image
+//! with its overlays), `view3d`, `graph_panel` (the collapse prediction graph), `plan_panel`
+//! (plan, step through, edit), `annotate` and `approve`.
+
+pub mod annotate;
+pub mod approve;
+pub mod colours;
+pub mod document;
+pub mod graph_panel;
+pub mod jobs;
+pub mod plan_panel;
+pub mod scene_view;
+pub mod view3d;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use cairn_core::plan::Plan;
+use cairn_core::plan::edit::{Editor, Review};
+use cairn_core::plan::simulate::SimulationReport;
+use cairn_core::scene::ObjectId;
+use cairn_core::support::{Analysis, SupportConfig, analyse};
+use eframe::egui;
+use serde::{Deserialize, Serialize};
+
+use document::{Document, PredictorKind, State};
+
+/// Which overlays are drawn over the scene view; toggled from one place.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Overlays {
+    pub masks: bool,
+    pub boxes: bool,
+    pub heatmap: bool,
+    pub support: bool,
+    pub candidates: bool,
+    pub grasp_order: bool,
+    /// Heatmap value from which a pixel belongs to the collapse area.
+    pub threshold: f32,
+}
+
+impl Default for Overlays {
+    fn default() -> Self {
+        Self {
+            masks: false,
+            boxes: true,
+            heatmap: true,
+            support: true,
+            candidates: false,
+            grasp_order: true,
+            threshold: SupportConfig::default().collapse_threshold,
+        }
+    }
+}
+
+/// What persists between runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Settings {
+    pub overlays: Overlays,
+    pub predictor: PredictorKind,
+    pub show_colour: bool,
+    pub show_3d: bool,
+    pub show_graph: bool,
+    pub last_scene: Option<PathBuf>,
+    pub annotator: String,
+    pub operator: String,
+    /// The new object's size for placement candidates and replenishment, mm.
+    pub new_object: [f64; 3],
+    pub margin: f64,
+    pub bin: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            overlays: Overlays::default(),
+            predictor: PredictorKind::Geometric,
+            show_colour: false,
+            show_3d: true,
+            show_graph: true,
+            last_scene: None,
+            annotator: String::new(),
+            operator: String::new(),
+            new_object: [40.0, 120.0, 80.0],
+            margin: 10.0,
+            bin: String::new(),
+        }
+    }
+}
+
+const SETTINGS_KEY: &str = "cairn-settings";
+
+/// A plan and what rehearsing it in the physics twin showed: the scene after every step.
+pub struct Rehearsal {
+    pub report: SimulationReport,
+    /// `states[i]` is the scene after step `i`.
+    pub states: Vec<State>,
+}
+
+/// What a worker thread hands back.
+pub enum Output {
+    Analysis {
+        state: u64,
+        predictor: PredictorKind,
+        result: Result<Arc<Analysis>, String>,
+    },
+    Planned(Box<Result<Planned, String>>),
+    Edited(Box<Edited>),
+}
+
+pub struct Planned {
+    pub editor: Editor,
+    pub review: Review,
+    pub rehearsal: Option<Rehearsal>,
+}
+
+pub struct Edited {
+    pub editor: Editor,
+    pub result: Result<(Review, Option<Rehearsal>), String>,
+}
+
+/// The analysis of one scene state with one predictor, as far as it has got.
+pub enum Slot {
+    Pending,
+    Ready(Arc<Analysis>),
+    Failed(String),
+}
+
+/// What closing the window is waiting for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Closing {
+    No,
+    /// Unsaved work: the user is asked.
+    Asking,
+    /// The user chose; the window may close.
+    Confirmed,
+}
+
+pub struct Workbench {
+    pub settings: Settings,
+    pub doc: Option<Document>,
+    /// Why the last scene could not be opened, shown in the UI.
+    pub error: Option<String>,
+    pub selection: Option<ObjectId>,
+    pub scene_view: scene_view::SceneView,
+    pub orbit: view3d::Orbit,
+    pub plan: plan_panel::PlanPanel,
+    pub annotate: annotate::Annotator,
+    pub approve: approve::Approval,
+    pub open_text: String,
+    analyses: HashMap<(u64, PredictorKind), Slot>,
+    jobs: jobs::Jobs<Output>,
+    closing: Closing,
+}
+
+impl Workbench {
+    /// A workbench on the built-in scene (no scene given) or on `scene`, with `plan` loaded.
+    pub fn new(settings: Settings, scene: Option<&Path>, plan: Option<&Path>) -> Self {
+        let mut wb = Workbench {
+            settings,
+            doc: None,
+            error: None,
+            selection: None,
+            scene_view: Default::default(),
+            orbit: Default::default(),
+            plan: Default::default(),
+            annotate: Default::default(),
+            approve: Default::default(),
+            open_text: String::new(),
+            analyses: HashMap::new(),
+            jobs: Default::default(),
+            closing: Closing::No,
+        };
+        match scene {
+            Some(dir) => wb.open(dir),
+            None => match Document::built_in() {
+                Ok(doc) => wb.set_document(doc),
+                Err(e) => wb.error = Some(e),
+            },
+        }
+        if let Some(path) = plan {
+            wb.plan.path_text = path.display().to_string();
+            wb.plan.pending_load = true;
+        }
+        wb
+    }
+
+    /// Opens a scene folder; on failure the current scene stays and the error shows.
+    pub fn open(&mut self, dir: &Path) {
+        match Document::open(dir) {
+            Ok(doc) => {
+                self.settings.last_scene = Some(dir.to_path_buf());
+                self.set_document(doc);
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    fn set_document(&mut self, doc: Document) {
+        self.open_text = if doc.built_in {
+            String::new()
+        } else {
+            doc.dir.display().to_string()
+        };
+        self.error = None;
+        self.selection = None;
+        self.analyses.clear();
+        self.scene_view.forget();
+        let path_text = std::mem::take(&mut self.plan.path_text);
+        self.plan = plan_panel::PlanPanel::default();
+        self.plan.path_text = path_text;
+        self.annotate.start(&doc.state.scene);
+        self.doc = Some(doc);
+    }
+
+    /// Whether anything the user made is not saved yet.
+    pub fn has_unsaved_work(&self) -> bool {
+        self.plan.dirty || self.annotate.dirty
+    }
+
+    /// The scene state on screen: as loaded, or after the plan step being looked at.
+    pub fn shown_state(&self) -> Option<State> {
+        let doc = self.doc.as_ref()?;
+        Some(
+            self.plan
+                .shown_state()
+                .cloned()
+                .unwrap_or_else(|| doc.state.clone()),
+        )
+    }
+
+    /// The analysis of a state with the chosen predictor; starts it on a worker if it is not
+    /// there yet.
+    pub fn analysis(&mut self, state: &State, ctx: &egui::Context) -> &Slot {
+        let key = (state.id, self.settings.predictor);
+        if !self.analyses.contains_key(&key) {
+            let predictor = self.settings.predictor;
+            match predictor.build() {
+                Ok(p) => {
+                    let scene = state.scene.clone();
+                    let id = state.id;
+                    self.jobs.spawn(
+                        format!("predicting ({})", predictor.name()),
+                        ctx,
+                        move || Output::Analysis {
+                            state: id,
+                            predictor,
+                            result: analyse(&scene, p.as_ref(), &SupportConfig::default())
+                                .map(Arc::new)
+                                .map_err(|e| e.to_string()),
+                        },
+                    );
+                    self.analyses.insert(key, Slot::Pending);
+                }
+                Err(why) => {
+                    self.analyses
+                        .insert(key, Slot::Failed(format!("{}: {why}", predictor.name())));
+                }
+            }
+        }
+        &self.analyses[&key]
+    }
+
+    /// Analyses a state on this thread (for tests and the frame benchmark).
+    pub fn analyse_now(&mut self, state: &State) {
+        let key = (state.id, self.settings.predictor);
+        let slot = match self.settings.predictor.build() {
+            Ok(p) => match analyse(&state.scene, p.as_ref(), &SupportConfig::default()) {
+                Ok(a) => Slot::Ready(Arc::new(a)),
+                Err(e) => Slot::Failed(e.to_string()),
+            },
+            Err(why) => Slot::Failed(why.to_string()),
+        };
+        self.analyses.insert(key, slot);
+    }
+
+    /// The ready analysis of a state with the chosen predictor, if any.
+    pub fn ready_analysis(&self, state: &State) -> Option<Arc<Analysis>> {
+        match self.analyses.get(&(state.id, self.settings.predictor)) {
+            Some(Slot::Ready(a)) => Some(a.clone()),
+            _ => None,
+        }
+    }
+
+    /// Whether any background work is running.
+    pub fn is_busy(&self) -> bool {
+        self.jobs.is_busy()
+    }
+
+    /// Starts background work whose result comes back through [`Output`].
+    pub fn spawn(
+        &mut self,
+        label: impl Into<String>,
+        ctx: &egui::Context,
+        work: impl FnOnce() -> Output + Send + 'static,
+    ) {
+        self.jobs.spawn(label, ctx, work);
+    }
+
+    fn collect_jobs(&mut self) {
+        for done in self.jobs.finished() {
+            match done.output {
+                Output::Analysis {
+                    state,
+                    predictor,
+                    result,
+                } => {
+                    let slot = match result {
+                        Ok(a) => Slot::Ready(a),
+                        Err(e) => Slot::Failed(e),
+                    };
+                    self.analyses.insert((state, predictor), slot);
+                }
+                Output::Planned(result) => self.plan.planned(*result),
+                Output::Edited(edited) => self.plan.edited(*edited),
+            }
+        }
+    }
+
+    /// One frame of the whole workbench.
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        self.collect_jobs();
+        self.keyboard(&ctx);
+        if self.plan.pending_load {
+            self.plan.pending_load = false;
+            plan_panel::load(self, &ctx);
+        }
+        self.top_bar(ui);
+        self.status_bar(ui);
+        egui::Panel::left("controls")
+            .resizable(true)
+            .default_size(330.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui, &ctx));
+            });
+        if self.settings.show_3d || self.settings.show_graph {
+            egui::Panel::right("side views")
+                .resizable(true)
+                .default_size(300.0)
+                .show(ui, |ui| self.side_views(ui, &ctx));
+        }
+        egui::CentralPanel::default().show(ui, |ui| self.central(ui, &ctx));
+        self.approve_dialog(&ctx);
+        self.closing(&ctx);
+        if self.plan.playing || self.jobs.is_busy() {
+            ctx.request_repaint_after(std::time::Duration::from_millis(50));
+        }
+    }
+
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        egui::Panel::top("top bar").show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.strong("Cairn");
+                ui.separator();
+                let name = self.doc.as_ref().map_or("no scene", |d| d.name.as_str());
+                ui.label(format!("Scene: {name}"));
+                ui.separator();
+                ui.add(
+                    egui::TextEdit::singleline(&mut self.open_text)
+                        .hint_text("scene folder")
+                        .desired_width(220.0),
+                );
+                if ui.button("Open").clicked() {
+                    let dir = PathBuf::from(self.open_text.trim());
+                    self.open(&dir);
+                }
+                let (before, after) = self.doc.as_ref().map_or((None, None), |d| {
+                    (d.sibling(-1).cloned(), d.sibling(1).cloned())
+                });
+                if ui
+                    .add_enabled(before.is_some(), egui::Button::new("< Previous scene"))
+                    .on_hover_text("Page Up")
+                    .clicked()
+                {
+                    self.go_to_sibling(-1);
+                }
+                if ui
+                    .add_enabled(after.is_some(), egui::Button::new("Next scene >"))
+                    .on_hover_text("Page Down")
+                    .clicked()
+                {
+                    self.go_to_sibling(1);
+                }
+                ui.separator();
+                ui.checkbox(&mut self.settings.show_3d, "3D view");
+                ui.checkbox(&mut self.settings.show_graph, "Graph");
+            });
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        egui::Panel::bottom("status bar").show(ui, |ui| {
+            ui.horizontal(|ui| {
+                let running: Vec<(String, f32)> = self
+                    .jobs
+                    .running()
+                    .map(|(l, t)| (l.to_string(), t))
+                    .collect();
+                if running.is_empty() {
+                    ui.label("Ready");
+                } else {
+                    ui.spinner();
+                    let text: Vec<String> = running
+                        .iter()
+                        .map(|(l, t)| format!("{l} {t:.1} s"))
+                        .collect();
+                    ui.label(text.join(", "));
+                }
+                if let Some(m) = &self.plan.message {
+                    ui.separator();
+                    ui.label(m);
+                }
+            });
+        });
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui, ctx: &egui::Context) {
+        ui.heading("Overlays");
+        self.overlay_controls(ui);
+        ui.separator();
+        // The annotator works through a folder and needs no plan: their controls come first.
+        annotate::ui(self, ui, ctx);
+        ui.separator();
+        ui.heading("Plan");
+        plan_panel::ui(self, ui, ctx);
+    }
+
+    fn overlay_controls(&mut self, ui: &mut egui::Ui) {
+        let s = &mut self.settings;
+        ui.horizontal(|ui| {
+            ui.label("Image:");
+            ui.selectable_value(&mut s.show_colour, false, "Depth");
+            ui.selectable_value(&mut s.show_colour, true, "Colour");
+        });
+        ui.horizontal(|ui| {
+            ui.label("Predictor:");
+            for kind in PredictorKind::ALL {
+                let available = kind.build().is_ok();
+                let r = ui.add_enabled(
+                    available,
+                    egui::Button::selectable(s.predictor == kind, kind.name()),
+                );
+                let r = match kind.build() {
+                    Err(why) => r.on_disabled_hover_text(why),
+                    Ok(_) => r,
+                };
+                if r.clicked() {
+                    s.predictor = kind;
+                }
+            }
+        });
+        let o = &mut s.overlays;
+        ui.horizontal_wrapped(|ui| {
+            ui.checkbox(&mut o.masks, "Masks");
+            ui.checkbox(&mut o.boxes, "Boxes");
+            ui.checkbox(&mut o.heatmap, "Heatmap");
+            ui.checkbox(&mut o.support, "Support graph");
+            ui.checkbox(&mut o.candidates, "Candidates");
+            ui.checkbox(&mut o.grasp_order, "Grasp order");
+        });
+        ui.add(egui::Slider::new(&mut o.threshold, 0.05..=0.95).text("collapse threshold"));
+        if o.candidates {
+            ui.horizontal(|ui| {
+                ui.label("New object W x H x D mm:");
+                for v in &mut s.new_object {
+                    ui.add(egui::DragValue::new(v).range(1.0..=330.0).speed(1.0));
+                }
+            });
+            ui.horizontal(|ui| {
+                ui.label("Finger margin g mm:");
+                ui.add(egui::DragValue::new(&mut s.margin).range(0.0..=50.0));
+            });
+        }
+    }
+
+    fn side_views(&mut self, ui: &mut egui::Ui, ctx: &egui::Context) {
+        let Some(state) = self.shown_state() else {
+            return;
+        };
+        let analysis = self.ready_analysis(&state);
+        if self.settings.show_3d {
+            ui.strong("3D");
+            let h = if self.settings.show_graph {
+                ui.available_height() * 0.5
+            } else {
+                ui.available_height()
+            };
+            view3d::ui(&mut self.orbit, ui, &state.scene, self.selection, h);
+        }
+        if self.settings.show_graph {
+            ui.separator();
+            ui.strong("Collapse prediction graph");
+            match (&analysis, self.selection) {
+                (Some(a), Some(target)) => {
+                    if let Some(clicked) = graph_panel::ui(ui, a, target) {
+                        self.select(clicked);
+                    }
+                }
+                (None, _) => {
+                    ui.label("waiting for the prediction...");
+                }
+                (_, None) => {
+                    ui.label("Click an object to see what it holds up, level by level.");
+                }
+            }
+        }
+        let _ = ctx;
+    }
+
+    fn central(&mut self, ui: &mut egui::Ui, ctx: &egui::Context) {
+        if let Some(e) = self.error.clone() {
+            ui.horizontal(|ui| {
+                ui.colored_label(egui::Color32::from_rgb(200, 40, 40), "Cannot open scene:");
+                if ui.small_button("Dismiss").clicked() {
+                    self.error = None;
+                }
+            });
+            ui.label(e);
+            ui.separator();
+        }
+        let Some(state) = self.shown_state() else {
+            ui.label("Open a scene folder above.");
+            return;
+        };
+        let slot_text = match self.analysis(&state, ctx) {
+            Slot::Pending => Some("predicting...".to_string()),
+            Slot::Failed(e) => Some(format!("no prediction: {e}")),
+            Slot::Ready(_) => None,
+        };
+        if let Some(t) = slot_text {
+            ui.label(t);
+        }
+        let analysis = self.ready_analysis(&state);
+        let input = scene_view::Input {
+            state: &state,
+            analysis: analysis.as_deref(),
+            settings: &self.settings,
+            selection: self.selection,
+            plan: self.plan.editor.as_ref().map(|e| e.plan()),
+            annotations: self.annotate.active.then_some(&self.annotate.relations[..]),
+            pending_supporter: self.annotate.pending,
+        };
+        let out = self.scene_view.ui(ui, &input);
+        if let Some(clicked) = out.clicked {
+            // The panels drawn before this one show the click on the next frame.
+            ctx.request_repaint();
+            if self.annotate.active {
+                self.annotate.click(clicked);
+            } else {
+                self.select(clicked);
+            }
+        }
+    }
+
+    /// Selects an object; it becomes the plan's target.
+    pub fn select(&mut self, id: ObjectId) {
+        self.selection = Some(id);
+        self.plan.target = Some(id);
+    }
+
+    fn keyboard(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        use egui::{Key, KeyboardShortcut, Modifiers};
+        let redo = KeyboardShortcut::new(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
+        let undo = KeyboardShortcut::new(Modifiers::COMMAND, Key::Z);
+        // Redo first: its shortcut contains undo's.
+        if ctx.input_mut(|i| i.consume_shortcut(&redo)) {
+            plan_panel::redo(self, ctx);
+        }
+        if ctx.input_mut(|i| i.consume_shortcut(&undo)) {
+            plan_panel::undo(self, ctx);
+        }
+        let (left, right, space, page_up, page_down) = ctx.input(|i| {
+            (
+                i.key_pressed(Key::ArrowLeft),
+                i.key_pressed(Key::ArrowRight),
+                i.key_pressed(Key::Space),
+                i.key_pressed(Key::PageUp),
+                i.key_pressed(Key::PageDown),
+            )
+        });
+        if left {
+            self.plan.step_by(-1);
+        }
+        if right {
+            self.plan.step_by(1);
+        }
+        if space {
+            self.plan.toggle_play(ctx);
+        }
+        if page_up {
+            self.go_to_sibling(-1);
+        }
+        if page_down {
+            self.go_to_sibling(1);
+        }
+        self.plan.advance_playback(ctx);
+    }
+
+    /// The next or previous scene in the folder. Annotations made on this one are saved first,
+    /// so that a folder can be labelled scene after scene without a dialog each time.
+    pub fn go_to_sibling(&mut self, step: isize) {
+        let Some(next) = self.doc.as_ref().and_then(|d| d.sibling(step)).cloned() else {
+            return;
+        };
+        if self.annotate.dirty {
+            annotate::save(self);
+            if self.annotate.dirty {
+                return;
+            }
+        }
+        self.open(&next);
+    }
+
+    fn approve_dialog(&mut self, ctx: &egui::Context) {
+        approve::ui(self, ctx);
+    }
+
+    /// Unsaved work is never lost on quit: closing asks first.
+    fn closing(&mut self, ctx: &egui::Context) {
+        let requested = ctx.input(|i| i.viewport().close_requested());
+        if requested && self.closing != Closing::Confirmed && self.has_unsaved_work() {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.closing = Closing::Asking;
+        }
+        if self.closing != Closing::Asking {
+            return;
+        }
+        let modal = egui::Modal::new(egui::Id::unique("unsaved work")).show(ctx, |ui| {
+            ui.heading("Unsaved work");
+            if self.plan.dirty {
+                ui.label("The plan has edits that are not saved.");
+            }
+            if self.annotate.dirty {
+                ui.label("The scene has annotations that are not saved.");
+            }
+            ui.horizontal(|ui| {
+                if ui.button("Save and quit").clicked() {
+                    if self.plan.dirty {
+                        plan_panel::save(self);
+                    }
+                    if self.annotate.dirty {
+                        annotate::save(self);
+                    }
+                    if !self.has_unsaved_work() {
+                        self.closing = Closing::Confirmed;
+                        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                    }
+                }
+                if ui.button("Quit without saving").clicked() {
+                    self.closing = Closing::Confirmed;
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+                if ui.button("Cancel").clicked() {
+                    self.closing = Closing::No;
+                }
+            });
+        });
+        if modal.should_close() && self.closing == Closing::Asking {
+            self.closing = Closing::No;
+        }
+    }
+}
+
+struct App {
+    workbench: Workbench,
+}
+
+impl eframe::App for App {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.workbench.ui(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, SETTINGS_KEY, &self.workbench.settings);
+    }
+}
+
+/// Opens the workbench window: on the built-in scene, or on `scene` with `plan` loaded.
+pub fn run(scene: Option<PathBuf>, plan: Option<PathBuf>) -> anyhow::Result<()> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("Cairn")
+            .with_inner_size([1400.0, 860.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "Cairn",
+        options,
+        Box::new(move |cc| {
+            let settings = cc
+                .storage
+                .and_then(|s| eframe::get_value::<Settings>(s, SETTINGS_KEY))
+                .unwrap_or_default();
+            Ok(Box::new(App {
+                workbench: Workbench::new(settings, scene.as_deref(), plan.as_deref()),
+            }))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))
+}
+
+/// Plans always come with the scene state they were made on; a helper for the panels.
+pub fn plan_of(wb: &Workbench) -> Option<&Plan> {
+    wb.plan.editor.as_ref().map(|e| e.plan())
+}

@@ -1,0 +1,215 @@
+//! The workbench driven through its UI with egui_kittest: labels are found in the accessibility
+//! tree and clicked, keys are pressed, and the tests check the state and files that result.
+
+use std::time::{Duration, Instant};
+
+use cairn_app::workbench::{Settings, Workbench};
+use cairn_core::scene::ObjectId;
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+
+fn harness(wb: Workbench) -> Harness<'static, Workbench> {
+    Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, wb: &mut Workbench| wb.ui(ui), wb)
+}
+
+fn default_workbench() -> Harness<'static, Workbench> {
+    harness(Workbench::new(Settings::default(), None, None))
+}
+
+/// Steps frames until background work is done (prediction, planning, reviews).
+fn settle(h: &mut Harness<'_, Workbench>) {
+    let start = Instant::now();
+    loop {
+        h.run_steps(2);
+        if !h.state().is_busy() {
+            h.run_steps(2);
+            if !h.state().is_busy() {
+                return;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "background work did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Clicks the scene view where object `id` is seen (its mask's centroid), as a user would.
+fn click_object(h: &mut Harness<'_, Workbench>, id: ObjectId) {
+    let view = h.get_by_label("Scene view").rect();
+    let scene = h.state().shown_state().unwrap().scene;
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (u, v, p) in scene.masks.enumerate_pixels() {
+        if p.0[0] == id {
+            sx += u as f32;
+            sy += v as f32;
+            n += 1.0;
+        }
+    }
+    assert!(n > 0.0, "object {id} is not visible");
+    let (w, hgt) = (scene.camera.width as f32, scene.camera.height as f32);
+    let scale = (view.width() / w).min(view.height() / hgt);
+    let origin = view.center() - egui::vec2(w * scale, hgt * scale) / 2.0;
+    let pos = origin + egui::vec2((sx / n + 0.5) * scale, (sy / n + 0.5) * scale);
+    h.hover_at(pos);
+    h.run_steps(1);
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.run_steps(1);
+    }
+    // Panels drawn before the scene view show the click's effect on the next frame.
+    h.run_steps(1);
+}
+
+fn order(h: &Harness<'_, Workbench>) -> Vec<ObjectId> {
+    h.state()
+        .plan
+        .editor
+        .as_ref()
+        .unwrap()
+        .plan()
+        .steps
+        .iter()
+        .map(|s| s.object)
+        .collect()
+}
+
+#[test]
+fn plan_step_through_reorder_and_undo() {
+    let mut h = default_workbench();
+    settle(&mut h);
+    assert_eq!(h.state().doc.as_ref().unwrap().name, "default (built in)");
+    // Object 1 (the bottom cereal box) holds up most of the pile.
+    click_object(&mut h, 1);
+    assert_eq!(h.state().selection, Some(1));
+    assert_eq!(h.state().plan.target, Some(1));
+    h.get_by_role_and_label(egui::Role::Button, "Plan").click();
+    settle(&mut h);
+    let steps = h.state().plan.steps();
+    assert!(
+        steps >= 2,
+        "a multi-step plan for the bottom box: {:?}",
+        h.state().plan.message
+    );
+    assert_eq!(*order(&h).last().unwrap(), 1, "the target comes out last");
+    // Step through to the end and back.
+    let n = h.state().plan.rehearsal.as_ref().unwrap().states.len();
+    for k in 1..=n {
+        h.get_by_label("Next step").click();
+        h.run_steps(1);
+        assert_eq!(h.state().plan.step, k);
+    }
+    assert!(
+        h.state().shown_state().unwrap().scene.object(1).is_none(),
+        "target is out"
+    );
+    h.key_press(egui::Key::ArrowLeft);
+    h.run_steps(1);
+    assert_eq!(h.state().plan.step, n - 1);
+    for _ in 0..n {
+        if h.state().plan.step == 0 {
+            break;
+        }
+        h.get_by_label("Previous step").click();
+        h.run_steps(1);
+    }
+    assert_eq!(h.state().plan.step, 0);
+    // Reorder: the target's pull one step earlier, before the object resting on it; the review
+    // says the result is unsafe; undo restores it.
+    let before = order(&h);
+    h.get_by_label(&format!("Move step {steps} up")).click();
+    settle(&mut h);
+    let mut swapped = before.clone();
+    swapped.swap(steps - 2, steps - 1);
+    assert_eq!(order(&h), swapped);
+    assert!(h.state().plan.dirty);
+    assert!(!h.state().plan.review.as_ref().unwrap().is_safe());
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut h);
+    assert_eq!(order(&h), before);
+    // Save the plan; the file is a plan the core reads back.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("PLAN.json");
+    h.state_mut().plan.path_text = path.display().to_string();
+    h.get_by_label("Save plan").click();
+    h.run_steps(2);
+    assert!(!h.state().plan.dirty);
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(saved.contains("\"task\": \"extract\""), "{saved}");
+}
+
+#[test]
+fn annotate_add_delete_and_save() {
+    let mut h = default_workbench();
+    settle(&mut h);
+    h.get_by_label("Annotation mode").click();
+    h.run_steps(2);
+    h.get_by_label("Clear all").click();
+    h.run_steps(1);
+    assert!(h.state().annotate.relations.is_empty());
+    // Supporter first, then what it holds up.
+    click_object(&mut h, 1);
+    click_object(&mut h, 5);
+    assert_eq!(h.state().annotate.relations, vec![(1, 5)]);
+    click_object(&mut h, 2);
+    click_object(&mut h, 3);
+    assert_eq!(h.state().annotate.relations, vec![(1, 5), (2, 3)]);
+    assert!(
+        h.state().selection.is_none(),
+        "clicks annotate, they do not select"
+    );
+    h.get_by_label("2 supports 3").click();
+    h.run_steps(1);
+    h.get_by_label("Delete relation").click();
+    h.run_steps(1);
+    assert_eq!(h.state().annotate.relations, vec![(1, 5)]);
+    // The built-in scene is read-only: saving needs a name and a folder for the copy.
+    h.get_by_label("Save annotations").click();
+    h.run_steps(1);
+    assert!(h.state().annotate.dirty);
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("labelled");
+    h.state_mut().settings.annotator = "ada".into();
+    h.state_mut().annotate.save_to = copy.display().to_string();
+    h.get_by_label("Save annotations").click();
+    h.run_steps(1);
+    assert!(
+        !h.state().annotate.dirty,
+        "{:?}",
+        h.state().annotate.message
+    );
+    let saved = cairn_core::scene::load(&copy).unwrap();
+    assert_eq!(saved.support.len(), 1);
+    assert_eq!(
+        (saved.support[0].supporter, saved.support[0].supported),
+        (1, 5)
+    );
+    let json = std::fs::read_to_string(copy.join("scene.json")).unwrap();
+    assert!(json.contains("ada"), "{json}");
+}
+
+#[test]
+fn a_broken_scene_shows_its_error_and_the_workbench_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("scene.json"), "{ not json").unwrap();
+    let mut h = harness(Workbench::new(Settings::default(), Some(dir.path()), None));
+    h.run_steps(3);
+    h.get_by_label("Cannot open scene:");
+    assert!(h.state().error.as_ref().unwrap().contains("scene.json"));
+    // Opening a good one from the UI clears it.
+    let good = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/column-of-three");
+    h.state_mut().open_text = good.display().to_string();
+    h.get_by_label("Open").click();
+    settle(&mut h);
+    assert!(h.state().error.is_none());
+    assert_eq!(h.state().doc.as_ref().unwrap().state.scene.objects.len(), 3);
+}
