@@ -79,6 +79,8 @@ fn frame(c: &mut Criterion) {
         let mut wb = Workbench::new(settings, Some(dir.path()), None);
         let state = wb.shown_state().unwrap();
         wb.analyse_now(&state);
+        assert!(wb.ready_analysis(&state).is_some(), "the scene is analysed");
+        assert_eq!(state.scene.objects.len(), 30);
         wb.select(8);
         let ctx = egui::Context::default();
         let input = || egui::RawInput {
@@ -89,9 +91,11 @@ fn frame(c: &mut Criterion) {
             ..Default::default()
         };
         // Warm the texture caches, as the second frame on screen would be.
+        let mut shapes = 0;
         for _ in 0..3 {
-            let _ = ctx.run_ui(input(), |ui| wb.ui(ui));
+            shapes = ctx.run_ui(input(), |ui| wb.ui(ui)).shapes.len();
         }
+        eprintln!("{name}: {shapes} shapes per frame");
         group.bench_function(name, |b| {
             b.iter(|| {
                 let out = ctx.run_ui(input(), |ui| wb.ui(ui));

@@ -145,6 +145,26 @@ fn plan_step_through_reorder_and_undo() {
     assert!(!h.state().plan.dirty);
     let saved = std::fs::read_to_string(&path).unwrap();
     assert!(saved.contains("\"task\": \"extract\""), "{saved}");
+    // Approval needs the operator's name and an explicit confirmation.
+    h.get_by_label("Approve…").click();
+    h.run_steps(2);
+    h.get_by_label("Approve and write").click();
+    h.run_steps(1);
+    let approved = dir.path().join("PLAN.approved.json");
+    assert!(
+        !approved.exists(),
+        "approved without a name or a confirmation"
+    );
+    h.state_mut().settings.operator = "grace".into();
+    h.get_by_label("I have checked this plan against this scene")
+        .click();
+    h.run_steps(1);
+    h.get_by_label("Approve and write").click();
+    h.run_steps(2);
+    let text = std::fs::read_to_string(&approved).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["operator"], "grace");
+    assert_eq!(v["plan"]["target"], 1);
 }
 
 #[test]
@@ -212,4 +232,34 @@ fn a_broken_scene_shows_its_error_and_the_workbench_goes_on() {
     settle(&mut h);
     assert!(h.state().error.is_none());
     assert_eq!(h.state().doc.as_ref().unwrap().state.scene.objects.len(), 3);
+}
+
+/// The main view rendered by wgpu on the CPU: the default scene with the heatmap of the bottom
+/// box, the support graph, the grasp order and the placement candidates on. It needs a wgpu
+/// adapter (Mesa's lavapipe, Debian's mesa-vulkan-drivers), which a machine with only the Rust
+/// toolchain lacks; `.ci/run` installs it and runs the ignored tests.
+#[test]
+#[ignore = "needs a wgpu adapter: apt-get install mesa-vulkan-drivers, then run with --ignored"]
+fn main_view_snapshot() {
+    use cairn_app::workbench::Overlays;
+    let settings = Settings {
+        overlays: Overlays {
+            candidates: true,
+            ..Overlays::default()
+        },
+        ..Settings::default()
+    };
+    let mut wb = Workbench::new(settings, None, None);
+    let state = wb.shown_state().unwrap();
+    wb.analyse_now(&state);
+    wb.select(1);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 860.0))
+        .wgpu()
+        .build_ui_state(|ui, wb: &mut Workbench| wb.ui(ui), wb);
+    h.run_steps(4);
+    let options = egui_kittest::SnapshotOptions::new().output_path(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/workbench/snapshots"),
+    );
+    h.snapshot_options("main_view", &options);
 }

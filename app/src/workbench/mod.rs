@@ -203,8 +203,13 @@ impl Workbench {
     }
 
     fn set_document(&mut self, doc: Document) {
+        // The built-in scene offers the folder last worked in, one click away.
         self.open_text = if doc.built_in {
-            String::new()
+            self.settings
+                .last_scene
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
         } else {
             doc.dir.display().to_string()
         };
@@ -224,15 +229,12 @@ impl Workbench {
         self.plan.dirty || self.annotate.dirty
     }
 
-    /// The scene state on screen: as loaded, or after the plan step being looked at.
+    /// The scene state on screen: after the plan step being looked at, or as loaded (always so
+    /// while annotating: labels belong to the scene as recorded).
     pub fn shown_state(&self) -> Option<State> {
         let doc = self.doc.as_ref()?;
-        Some(
-            self.plan
-                .shown_state()
-                .cloned()
-                .unwrap_or_else(|| doc.state.clone()),
-        )
+        let stepped = self.plan.shown_state().filter(|_| !self.annotate.active);
+        Some(stepped.cloned().unwrap_or_else(|| doc.state.clone()))
     }
 
     /// The analysis of a state with the chosen predictor; starts it on a worker if it is not
@@ -467,15 +469,11 @@ impl Workbench {
         });
         ui.add(egui::Slider::new(&mut o.threshold, 0.05..=0.95).text("collapse threshold"));
         if o.candidates {
+            new_object_fields(ui, &mut s.new_object);
             ui.horizontal(|ui| {
-                ui.label("New object W x H x D mm:");
-                for v in &mut s.new_object {
-                    ui.add(egui::DragValue::new(v).range(1.0..=330.0).speed(1.0));
-                }
-            });
-            ui.horizontal(|ui| {
-                ui.label("Finger margin g mm:");
-                ui.add(egui::DragValue::new(&mut s.margin).range(0.0..=50.0));
+                let l = ui.label("Finger margin g (mm)");
+                ui.add(egui::DragValue::new(&mut s.margin).range(0.0..=50.0))
+                    .labelled_by(l.id);
             });
         }
     }
@@ -669,6 +667,18 @@ impl Workbench {
             self.closing = Closing::No;
         }
     }
+}
+
+/// The new object's width, height and depth (mm), each field named for screen readers and tests.
+pub fn new_object_fields(ui: &mut egui::Ui, size: &mut [f64; 3]) {
+    ui.horizontal(|ui| {
+        ui.label("New object (mm):");
+        for (name, v) in ["W", "H", "D"].into_iter().zip(size.iter_mut()) {
+            let l = ui.label(name);
+            ui.add(egui::DragValue::new(v).range(1.0..=330.0).speed(1.0))
+                .labelled_by(l.id);
+        }
+    });
 }
 
 struct App {

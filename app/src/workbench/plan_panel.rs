@@ -493,14 +493,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui, ctx: &egui::Context) {
                 None => "Target: click an object".to_string(),
             });
         }
-        TaskChoice::Replenish => {
-            ui.horizontal(|ui| {
-                ui.label("New object W x H x D mm:");
-                for v in &mut wb.settings.new_object {
-                    ui.add(egui::DragValue::new(v).range(1.0..=330.0));
-                }
-            });
-        }
+        TaskChoice::Replenish => super::new_object_fields(ui, &mut wb.settings.new_object),
         TaskChoice::Pack => {
             ui.horizontal(|ui| {
                 ui.label("Bin:");
@@ -784,7 +777,9 @@ fn insert_row(wb: &mut Workbench, ui: &mut egui::Ui, ctx: &egui::Context) {
                     ui.selectable_value(&mut p.insert_action, a, a.name());
                 }
             });
-        ui.add(egui::DragValue::new(&mut p.insert_object).range(1..=u16::MAX));
+        let l = ui.label("object");
+        ui.add(egui::DragValue::new(&mut p.insert_object).range(1..=u16::MAX))
+            .labelled_by(l.id);
         ui.selectable_value(&mut p.insert_arm, Arm::Left, "left");
         ui.selectable_value(&mut p.insert_arm, Arm::Right, "right");
         insert = ui

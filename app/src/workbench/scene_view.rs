@@ -268,7 +268,12 @@ impl SceneView {
         if s.overlays.grasp_order {
             self.grasp_overlay(&painter, &map, input, &derived);
         }
-        self.legends(&painter, rect, input, &derived);
+        // Below the image where there is room, so that it covers nothing; else over its foot.
+        let legend_at = pos2(
+            map.image.left().max(rect.left()) + 12.0,
+            (map.image.bottom() + 14.0).min(rect.bottom() - 36.0),
+        );
+        self.legends(&painter, legend_at, input, &derived);
         let under = |p: Pos2| -> Option<ObjectId> {
             let (x, y) = map.to_pixel(p);
             let (x, y) = (x.round(), y.round());
@@ -351,7 +356,7 @@ impl SceneView {
         }
     }
 
-    fn legends(&self, painter: &egui::Painter, rect: Rect, input: &Input, d: &Derived) {
+    fn legends(&self, painter: &egui::Painter, origin: Pos2, input: &Input, d: &Derived) {
         let s = input.settings;
         let bar = |origin: Pos2, colour: &dyn Fn(f32) -> Color32, left: String, right: String| {
             let (w, h) = (160.0, 10.0);
@@ -379,7 +384,6 @@ impl SceneView {
                 Color32::WHITE,
             );
         };
-        let origin = rect.left_bottom() + vec2(10.0, -34.0);
         painter.rect_filled(
             Rect::from_min_size(origin - vec2(6.0, 6.0), vec2(360.0, 34.0)),
             4.0,
