@@ -5,6 +5,7 @@
 mod inspect;
 mod plan;
 mod progress;
+mod recording;
 mod scenes;
 mod support;
 
@@ -32,6 +33,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Record scenes (and plans) for the Rerun viewer: to an .rrd file, or live.
+    Record(recording::RecordArgs),
     /// Open the workbench on a scene folder, optionally with a plan.
     Open {
         /// Scene folder.
@@ -120,5 +123,6 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Simulate(args) => plan::simulate(&args),
         Command::Bench(BenchCommand::Planners(args)) => plan::bench_planners(&args),
         Command::Candidates(args) => plan::candidates(&args),
+        Command::Record(args) => recording::run(&args),
     }
 }

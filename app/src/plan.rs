@@ -421,7 +421,7 @@ pub struct CandidatesArgs {
     json: bool,
 }
 
-fn parse_size(text: &str) -> Result<(f64, f64), String> {
+pub fn parse_size(text: &str) -> Result<(f64, f64), String> {
     let parsed = text
         .split_once(['x', 'X'])
         .and_then(|(w, h)| Some((w.trim().parse::<f64>().ok()?, h.trim().parse::<f64>().ok()?)));

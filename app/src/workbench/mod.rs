@@ -112,6 +112,8 @@ pub enum Output {
     },
     Planned(Box<Result<Planned, String>>),
     Edited(Box<Edited>),
+    /// Something to tell the user, such as how sending to the Rerun viewer went.
+    Note(String),
 }
 
 pub struct Planned {
@@ -321,6 +323,7 @@ impl Workbench {
                 }
                 Output::Planned(result) => self.plan.planned(*result),
                 Output::Edited(edited) => self.plan.edited(*edited),
+                Output::Note(text) => self.plan.message = Some(text),
             }
         }
     }
@@ -389,6 +392,14 @@ impl Workbench {
                     .clicked()
                 {
                     self.go_to_sibling(1);
+                }
+                ui.separator();
+                if ui
+                    .button("Open in Rerun")
+                    .on_hover_text("stream this scene and its plan to a running Rerun viewer")
+                    .clicked()
+                {
+                    self.open_in_rerun(ui.ctx());
                 }
                 ui.separator();
                 ui.checkbox(&mut self.settings.show_3d, "3D view");
@@ -555,6 +566,45 @@ impl Workbench {
                 self.select(clicked);
             }
         }
+    }
+
+    /// Streams the scene as loaded and the plan to a Rerun viewer listening at its default
+    /// address, on a worker.
+    pub fn open_in_rerun(&mut self, ctx: &egui::Context) {
+        let Some(doc) = &self.doc else { return };
+        let predictor = match self.settings.predictor.build() {
+            Ok(p) => p,
+            Err(why) => {
+                self.plan.message = Some(format!("cannot record: {why}"));
+                return;
+            }
+        };
+        let input = crate::record::Input {
+            name: if doc.built_in {
+                "default".to_string()
+            } else {
+                crate::record::entity_name(&doc.dir)
+            },
+            scene: doc.state.scene.clone(),
+            plan: self.plan.editor.as_ref().map(|e| e.plan().clone()),
+        };
+        let [w, h, _] = self.settings.new_object;
+        let opts = crate::record::Options {
+            predictor,
+            candidate: (w, h, self.settings.margin),
+            cloud_stride: 4,
+        };
+        self.spawn("sending to Rerun", ctx, move || {
+            Output::Note(
+                match crate::record::connect(None, std::slice::from_ref(&input), &opts, &|| {}) {
+                    Ok(s) => format!(
+                        "sent {} objects and {} plan steps to Rerun",
+                        s.objects, s.steps
+                    ),
+                    Err(e) => format!("cannot send to Rerun: {e:#}"),
+                },
+            )
+        });
     }
 
     /// Selects an object; it becomes the plan's target.
