@@ -493,19 +493,8 @@ fn log_prediction(
         )?;
     }
     // Mask centroids anchor the 2D arrows; box centres the 3D ones.
-    let mut sums: std::collections::BTreeMap<ObjectId, (f64, f64, f64)> = Default::default();
-    for (u, v, p) in scene.masks.enumerate_pixels() {
-        if p.0[0] != 0 {
-            let e = sums.entry(p.0[0]).or_insert((0.0, 0.0, 0.0));
-            e.0 += f64::from(u);
-            e.1 += f64::from(v);
-            e.2 += 1.0;
-        }
-    }
-    let centroid = |id: ObjectId| {
-        sums.get(&id)
-            .map(|(x, y, n)| [(x / n) as f32, (y / n) as f32])
-    };
+    let centroids = cairn_core::scene::mask_centroids(&scene.masks);
+    let centroid = |id: ObjectId| centroids.get(&id).map(|(x, y)| [*x as f32, *y as f32]);
     let edges = analysis.graph.edges();
     let flat: Vec<([f32; 2], [f32; 2], String)> = edges
         .iter()

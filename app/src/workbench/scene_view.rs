@@ -45,19 +45,10 @@ struct Derived {
 
 impl Derived {
     fn of(scene: &Scene) -> Self {
-        let mut sums: BTreeMap<ObjectId, (f64, f64, f64)> = BTreeMap::new();
-        for (u, v, p) in scene.masks.enumerate_pixels() {
-            if p.0[0] != 0 {
-                let e = sums.entry(p.0[0]).or_insert((0.0, 0.0, 0.0));
-                e.0 += f64::from(u);
-                e.1 += f64::from(v);
-                e.2 += 1.0;
-            }
-        }
         Derived {
-            centroids: sums
+            centroids: cairn_core::scene::mask_centroids(&scene.masks)
                 .into_iter()
-                .map(|(id, (x, y, n))| (id, ((x / n) as f32, (y / n) as f32)))
+                .map(|(id, (x, y))| (id, (x as f32, y as f32)))
                 .collect(),
             depth_range: colours::depth_range(scene),
         }

@@ -176,6 +176,22 @@ pub fn mask_boxes(masks: &LabelImage) -> BTreeMap<ObjectId, PixelBox> {
         .collect()
 }
 
+/// The centroid (mean pixel position) of every id in a label image, indexed by id.
+pub fn mask_centroids(masks: &LabelImage) -> BTreeMap<ObjectId, (f64, f64)> {
+    let mut sums: BTreeMap<ObjectId, (f64, f64, f64)> = BTreeMap::new();
+    for (x, y, px) in masks.enumerate_pixels() {
+        if px.0[0] != 0 {
+            let e = sums.entry(px.0[0]).or_insert((0.0, 0.0, 0.0));
+            e.0 += f64::from(x);
+            e.1 += f64::from(y);
+            e.2 += 1.0;
+        }
+    }
+    sums.into_iter()
+        .map(|(id, (x, y, n))| (id, (x / n, y / n)))
+        .collect()
+}
+
 /// How many pixels of each id a label image holds.
 pub fn mask_areas(masks: &LabelImage) -> BTreeMap<ObjectId, usize> {
     // A dense count by id, grown to the largest id seen: a map lookup per pixel would dominate.

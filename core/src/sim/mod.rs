@@ -219,6 +219,12 @@ impl PhysicsTwin {
         let Some((handle, _)) = self.objects.remove(&id) else {
             return false;
         };
+        self.remove_body(handle);
+        true
+    }
+
+    /// Takes a body and its colliders out of the world.
+    fn remove_body(&mut self, handle: RigidBodyHandle) {
         self.bodies.remove(
             handle,
             &mut self.islands,
@@ -227,7 +233,6 @@ impl PhysicsTwin {
             &mut self.multibody_joints,
             true,
         );
-        true
     }
 
     /// Holds an object still, as a gripper would: it stops responding to gravity and contacts.
@@ -390,14 +395,7 @@ impl PhysicsTwin {
                 }
             }
         }
-        self.bodies.remove(
-            handle,
-            &mut self.islands,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            true,
-        );
+        self.remove_body(handle);
         true
     }
 
