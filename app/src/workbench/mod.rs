@@ -20,7 +20,6 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use cairn_core::plan::Plan;
 use cairn_core::plan::edit::{Editor, Review};
 use cairn_core::plan::simulate::SimulationReport;
 use cairn_core::scene::ObjectId;
@@ -349,7 +348,7 @@ impl Workbench {
             egui::Panel::right("side views")
                 .resizable(true)
                 .default_size(300.0)
-                .show(ui, |ui| self.side_views(ui, &ctx));
+                .show(ui, |ui| self.side_views(ui));
         }
         egui::CentralPanel::default().show(ui, |ui| self.central(ui, &ctx));
         self.approve_dialog(&ctx);
@@ -489,7 +488,7 @@ impl Workbench {
         }
     }
 
-    fn side_views(&mut self, ui: &mut egui::Ui, ctx: &egui::Context) {
+    fn side_views(&mut self, ui: &mut egui::Ui) {
         let Some(state) = self.shown_state() else {
             return;
         };
@@ -520,7 +519,6 @@ impl Workbench {
                 }
             }
         }
-        let _ = ctx;
     }
 
     fn central(&mut self, ui: &mut egui::Ui, ctx: &egui::Context) {
@@ -767,9 +765,4 @@ pub fn run(scene: Option<PathBuf>, plan: Option<PathBuf>) -> anyhow::Result<()> 
         }),
     )
     .map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))
-}
-
-/// Plans always come with the scene state they were made on; a helper for the panels.
-pub fn plan_of(wb: &Workbench) -> Option<&Plan> {
-    wb.plan.editor.as_ref().map(|e| e.plan())
 }

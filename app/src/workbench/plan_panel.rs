@@ -204,6 +204,22 @@ pub fn rehearse(scene: &Scene, plan: &Plan, review: &Review) -> Option<Rehearsal
     Some(Rehearsal { report, states })
 }
 
+/// Reviews a plan and rehearses it in the twin: what a new or loaded plan needs before it shows.
+fn prepare(
+    scene: Arc<Scene>,
+    plan: Plan,
+    predictor: Arc<dyn CollapsePredictor>,
+) -> Result<Planned, String> {
+    let mut editor = Editor::new(scene.clone(), plan, predictor);
+    let review = editor.review().map_err(|e| e.to_string())?;
+    let rehearsal = rehearse(&scene, editor.plan(), &review);
+    Ok(Planned {
+        editor,
+        review,
+        rehearsal,
+    })
+}
+
 /// What the user asked for, for the planning worker.
 struct Request {
     task: TaskChoice,
@@ -292,16 +308,9 @@ pub fn start_planning(wb: &mut Workbench, ctx: &egui::Context) {
     wb.plan.message = None;
     wb.spawn(format!("planning ({})", request.planner), ctx, move || {
         let made = make_plan(&scene, &name, &request, predictor.as_ref());
-        Output::Planned(Box::new(made.and_then(|plan| {
-            let mut editor = Editor::new(scene.clone(), plan, predictor);
-            let review = editor.review().map_err(|e| e.to_string())?;
-            let rehearsal = rehearse(&scene, editor.plan(), &review);
-            Ok(Planned {
-                editor,
-                review,
-                rehearsal,
-            })
-        })))
+        Output::Planned(Box::new(
+            made.and_then(|plan| prepare(scene, plan, predictor)),
+        ))
     });
 }
 
@@ -409,17 +418,7 @@ pub fn load(wb: &mut Workbench, ctx: &egui::Context) {
     wb.plan.message = Some(format!("loaded {}", path.display()));
     // A plan with problems still loads, so that the user sees and fixes them.
     wb.spawn("reviewing the loaded plan", ctx, move || {
-        let mut editor = Editor::new(scene.clone(), plan, predictor);
-        Output::Planned(Box::new(editor.review().map_err(|e| e.to_string()).map(
-            |review| {
-                let rehearsal = rehearse(&scene, editor.plan(), &review);
-                Planned {
-                    editor,
-                    review,
-                    rehearsal,
-                }
-            },
-        )))
+        Output::Planned(Box::new(prepare(scene, plan, predictor)))
     });
 }
 

@@ -1,7 +1,5 @@
 //! Validation in the physics twin: carry out a plan's steps one by one and see what moves.
 
-use std::collections::BTreeSet;
-
 use super::{Action, Plan, Task};
 use crate::scene::{ObjectId, Scene};
 use crate::sim::{PhysicsTwin, SimParams, motions};
@@ -72,7 +70,6 @@ pub fn simulate(
             twin.add_fixture(&w);
         }
     }
-    let mut held: BTreeSet<ObjectId> = BTreeSet::new();
     let mut reports = Vec::with_capacity(plan.steps.len());
     for (index, step) in plan.steps.iter().enumerate() {
         let before = twin.boxes();
@@ -86,19 +83,15 @@ pub fn simulate(
         match step.action {
             Action::Extract => {
                 twin.pull_out(o, opts.speed);
-                held.remove(&o);
             }
             Action::Hold => {
                 twin.hold(o);
-                held.insert(o);
             }
             Action::Release => {
                 twin.release(o);
-                held.remove(&o);
             }
             Action::Move => {
                 twin.carry(o, &goal()?, opts.speed);
-                held.insert(o);
             }
             Action::Place => twin.add_box(o, &goal()?),
             Action::Push => {
