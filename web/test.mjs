@@ -46,13 +46,23 @@ try {
   }
   // Give the viewer time to fetch, decode and draw the recording.
   await page.waitForTimeout(8000);
-  const size = await page.evaluate(() => {
-    const c = document.querySelector("canvas");
-    return c ? [c.width, c.height] : [0, 0];
-  });
-  if (size[0] < 100 || size[1] < 100) errors.push(`canvas is only ${size[0]} x ${size[1]}`);
+  // A viewer that hangs while drawing (as 0.33.0 does on encoded images) stops answering.
+  const size = await Promise.race([
+    page.evaluate(() => {
+      const c = document.querySelector("canvas");
+      return c ? [c.width, c.height] : [0, 0];
+    }),
+    new Promise((resolve) => setTimeout(() => resolve(null), 20000)),
+  ]).catch(() => null);
+  if (size === null) {
+    errors.push("the page stopped responding after the recording loaded");
+  } else {
+    if (size[0] < 100 || size[1] < 100) errors.push(`canvas is only ${size[0]} x ${size[1]}`);
+    if (screenshot) await page.screenshot({ path: screenshot });
+  }
   if (!fetched) errors.push("the viewer never fetched the recording");
-  if (screenshot) await page.screenshot({ path: screenshot });
+} catch (e) {
+  errors.push(`the test could not finish: ${e.message.split("\n")[0]}`);
 } finally {
   await browser.close();
   server.close();

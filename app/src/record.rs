@@ -1,9 +1,9 @@
 //! Rerun recordings of scenes and plans, for CI and reviewers: headless to an .rrd file, or
 //! streamed to a running viewer. Each scene is its own entity subtree under `scenes/NAME`:
 //!
-//! - `camera` (pose) and `camera/image` (pinhole) with `depth` (PNG-encoded, mm), `colour`
-//!   (PNG), `masks` (segmentation with an annotation context of ids, labels and colours),
-//!   `boxes` (2D), one `heatmap/ID` per target (PNG with alpha, over the depth), `support`
+//! - `camera` (pose) and `camera/image` (pinhole) with `depth` (16-bit, mm), `colour`, `masks`
+//!   (segmentation with an annotation context of ids, labels and colours), `boxes` (2D), one
+//!   `heatmap/ID` per target (RGBA, transparent where nothing falls, over the depth), `support`
 //!   (arrows) and `candidates` (placement candidates, 2D);
 //! - in 3D: `boxes` (the oriented boxes, on the `step` timeline), `shelf`, `points` (the cloud
 //!   from the depth), `support` (arrows), `candidates`;
@@ -11,10 +11,13 @@
 //! - with a plan, on the `step` timeline: the boxes after each step, `plan/step` (what the step
 //!   does), `plan/handled`, `plan/grasp` and `plan/risk` (the step's highest collapse score).
 //!
+//! Images are logged raw, not as PNG: the Rerun 0.33.0 web viewer stops responding when it
+//! decodes an encoded image (PNG or JPEG, from any SDK), and the recording's LZ4 chunk
+//! compression keeps raw depth and mostly transparent heatmaps small anyway.
+//!
 //! A blueprint opens the viewer on the image with its overlays, the 3D view, the graph and the
 //! risk plot, one tab per scene.
 
-use std::io::Cursor;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -27,7 +30,7 @@ use cairn_core::plan::{Action, Plan};
 use cairn_core::render::object_colour;
 use cairn_core::scene::{ObjectId, OrientedBox, Scene};
 use cairn_core::support::{Analysis, SupportConfig, analyse};
-use image::{ImageFormat, Luma, Rgba, RgbaImage};
+use image::{Rgba, RgbaImage};
 use rerun::RecordingStream;
 use rerun::blueprint::{
     Blueprint, GraphView, Horizontal, Spatial2DView, Spatial3DView, Tabs, TimeSeriesView, Vertical,
@@ -125,7 +128,7 @@ pub fn connect(
     Ok(summary)
 }
 
-/// Logs every scene, then the blueprint.
+/// Logs the blueprint, then every scene.
 pub fn record(
     rec: &RecordingStream,
     inputs: &[Input],
@@ -135,6 +138,10 @@ pub fn record(
     if inputs.is_empty() {
         bail!("nothing to record");
     }
+    // The blueprint goes first: the web viewer applies one that arrives after the data only
+    // once the whole file has loaded.
+    blueprint(inputs.iter().map(|i| i.name.as_str()))
+        .send(rec, rerun::blueprint::BlueprintActivation::default())?;
     let mut summary = Summary::default();
     for input in inputs {
         let steps = log_scene(rec, input, opts)
@@ -144,8 +151,6 @@ pub fn record(
         summary.steps += steps;
         progress();
     }
-    blueprint(inputs.iter().map(|i| i.name.as_str()))
-        .send(rec, rerun::blueprint::BlueprintActivation::default())?;
     Ok(summary)
 }
 
@@ -191,17 +196,9 @@ fn rgba(c: [f64; 3], alpha: u8) -> rerun::Color {
     )
 }
 
-/// PNG bytes of an image buffer.
-fn encode<P: image::PixelWithColorType, C: std::ops::Deref<Target = [P::Subpixel]>>(
-    img: &image::ImageBuffer<P, C>,
-) -> Result<Vec<u8>>
-where
-    [P::Subpixel]: image::EncodableLayout,
-{
-    let mut out = Cursor::new(Vec::new());
-    img.write_to(&mut out, ImageFormat::Png)
-        .context("cannot encode an image")?;
-    Ok(out.into_inner())
+/// Little-endian bytes of 16-bit pixels, the layout Rerun's image buffers expect.
+fn le_bytes(pixels: &[u16]) -> Vec<u8> {
+    pixels.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 fn f32x3(p: &nalgebra::Point3<f64>) -> [f32; 3] {
@@ -243,18 +240,23 @@ fn log_scene(rec: &RecordingStream, input: &Input, opts: &Options) -> Result<usi
     rec.log_static(r.as_str(), &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     rec.log_static(
         r.as_str(),
-        &rerun::AnnotationContext::new(scene.objects.iter().map(|o| {
-            let c = object_colour(o.id);
-            (
-                o.id,
-                o.label.as_str(),
-                rerun::datatypes::Rgba32::from_rgb(
-                    (c[0] * 255.0) as u8,
-                    (c[1] * 255.0) as u8,
-                    (c[2] * 255.0) as u8,
-                ),
-            )
-        })),
+        // Class 0 is the background: transparent, or the viewer would tint it.
+        &rerun::AnnotationContext::new(
+            std::iter::once((0, "background", rerun::datatypes::Rgba32::TRANSPARENT)).chain(
+                scene.objects.iter().map(|o| {
+                    let c = object_colour(o.id);
+                    (
+                        o.id,
+                        o.label.as_str(),
+                        rerun::datatypes::Rgba32::from_rgb(
+                            (c[0] * 255.0) as u8,
+                            (c[1] * 255.0) as u8,
+                            (c[2] * 255.0) as u8,
+                        ),
+                    )
+                }),
+            ),
+        ),
     )?;
     // The camera: pose in the world, pinhole in OpenCV axes.
     let t = cam.pose.translation.vector;
@@ -280,33 +282,35 @@ fn log_scene(rec: &RecordingStream, input: &Input, opts: &Options) -> Result<usi
         .with_camera_xyz(rerun::components::ViewCoordinates::RDF)
         .with_image_plane_distance(0.15),
     )?;
-    // Depth as a 16-bit PNG in millimetres: a fraction of the raw floats' size.
-    let depth_mm = image::ImageBuffer::<Luma<u16>, Vec<u16>>::from_fn(w, h, |u, v| {
-        let d = scene.depth.get_pixel(u, v).0[0];
-        Luma([if d > 0.0 && d.is_finite() {
-            (d * 1000.0).round().min(65535.0) as u16
-        } else {
-            0
-        }])
-    });
+    // Depth in whole millimetres, 16 bits: half the floats' size, and it compresses well.
+    let depth_mm: Vec<u16> = scene
+        .depth
+        .as_raw()
+        .iter()
+        .map(|&d| {
+            if d > 0.0 && d.is_finite() {
+                (d * 1000.0).round().min(65535.0) as u16
+            } else {
+                0
+            }
+        })
+        .collect();
     rec.log_static(
         format!("{image}/depth"),
-        &rerun::EncodedDepthImage::new(encode(&depth_mm)?)
+        &rerun::DepthImage::from_gray16(le_bytes(&depth_mm), [w, h])
             .with_meter(1000.0)
+            // Grey, so that the red and yellow heatmaps stand out on it.
+            .with_colormap(rerun::components::Colormap::Grayscale)
             .with_draw_order(-10.0),
     )?;
     if let Some(rgb) = &scene.rgb {
         rec.log_static(
             format!("{image}/colour"),
-            &rerun::EncodedImage::new(encode(rgb)?).with_draw_order(-11.0),
+            &rerun::Image::from_rgb24(rgb.as_raw().clone(), [rgb.width(), rgb.height()])
+                .with_draw_order(-11.0),
         )?;
     }
-    let masks: Vec<u8> = scene
-        .masks
-        .as_raw()
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
+    let masks = le_bytes(scene.masks.as_raw());
     rec.log_static(
         format!("{image}/masks"),
         &rerun::SegmentationImage::new(
@@ -489,7 +493,8 @@ fn log_prediction(
         });
         rec.log_static(
             format!("{image}/heatmap/{}", p.target),
-            &rerun::EncodedImage::new(encode(&heat)?).with_draw_order(5.0),
+            &rerun::Image::from_rgba32(heat.into_raw(), [scene.camera.width, scene.camera.height])
+                .with_draw_order(5.0),
         )?;
     }
     // Mask centroids anchor the 2D arrows; box centres the 3D ones.

@@ -119,8 +119,8 @@ pub fn run(args: &RecordArgs) -> Result<()> {
         Some(out) => {
             let mb = std::fs::metadata(out).map_or(0.0, |m| m.len() as f64 / 1e6);
             eprintln!(
-                "recorded {} scenes ({} objects, {} plan steps) to {} in {seconds:.1} s: {mb:.2} MB, {:.2} MB per scene",
-                summary.scenes,
+                "recorded {} ({} objects, {} plan steps) to {} in {seconds:.1} s: {mb:.2} MB, {:.2} MB per scene",
+                count(summary.scenes, "scene"),
                 summary.objects,
                 summary.steps,
                 out.display(),
@@ -128,9 +128,18 @@ pub fn run(args: &RecordArgs) -> Result<()> {
             );
         }
         None => eprintln!(
-            "streamed {} scenes ({} plan steps) to the viewer in {seconds:.1} s",
-            summary.scenes, summary.steps
+            "streamed {} ({} plan steps) to the viewer in {seconds:.1} s",
+            count(summary.scenes, "scene"),
+            summary.steps
         ),
     }
     Ok(())
+}
+
+fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
 }

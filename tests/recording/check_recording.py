@@ -6,7 +6,9 @@ folders it was made from (read here as plain JSON, without Cairn):
 For every scene: the entities Cairn promises are there, the 3D boxes and 2D boxes number the
 scene's objects, there is one heatmap per object, the support graph has one node per object;
 with --plans, every scene has a plan on the `step` timeline and the timeline runs from 0 to
-the plan's length. The file carries a blueprint.
+the plan's length. The depth and the masks are the scene's own pixels (compared with its
+`depth.png` and `masks.png`, read with Pillow), and the depth is in millimetres. The file carries
+a blueprint.
 """
 
 import argparse
@@ -16,7 +18,9 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
 import rerun as rr
+from PIL import Image
 from rerun.experimental import RrdReader
 
 # Each scene's subtree, relative to /scenes/NAME.
@@ -57,6 +61,39 @@ def column(batch, suffix):
     return []
 
 
+def image_pixels(recording, path, archetype):
+    """The pixels of a static 16-bit image entity as a (height, width) array, and its metre
+    scale (None when it has none); None when the entity holds no such image."""
+    for batch in batches(recording, path):
+        buffers = column(batch, f"{archetype}:buffer")
+        formats = column(batch, f"{archetype}:format")
+        meters = column(batch, f"{archetype}:meter")
+        if buffers and buffers[0] and formats and formats[0]:
+            fmt = formats[0][0]
+            raw = np.frombuffer(bytes(buffers[0][0]), dtype="<u2")
+            if raw.size != fmt["width"] * fmt["height"]:
+                return None
+            meter = meters[0][0] if meters and meters[0] else None
+            return raw.reshape(fmt["height"], fmt["width"]), meter
+    return None
+
+
+def compare_image(recording, folder, root, entity, archetype, file, meter, failures):
+    logged = image_pixels(recording, f"{root}/camera/image/{entity}", archetype)
+    if logged is None:
+        failures.append(f"{folder}: {entity} is not a 16-bit {archetype}")
+        return
+    pixels, logged_meter = logged
+    expected = np.asarray(Image.open(folder / file)).astype(np.uint16)
+    if pixels.shape != expected.shape:
+        failures.append(f"{folder}: {entity} is {pixels.shape}, {file} is {expected.shape}")
+    elif not np.array_equal(pixels, expected):
+        wrong = int((pixels != expected).sum())
+        failures.append(f"{folder}: {entity} differs from {file} in {wrong} pixels")
+    if meter is not None and logged_meter != meter:
+        failures.append(f"{folder}: {entity} has meter {logged_meter}, expected {meter}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("rrd")
@@ -83,6 +120,11 @@ def main() -> int:
         if missing:
             failures.append(f"{folder}: missing entities {missing}")
             continue
+
+        compare_image(recording, folder, root, "depth", "DepthImage", "depth.png", 1000.0, failures)
+        compare_image(
+            recording, folder, root, "masks", "SegmentationImage", "masks.png", None, failures
+        )
 
         # The boxes at step 0 are the scene's objects.
         first = None
