@@ -9,6 +9,7 @@ pub mod grasp;
 pub mod io;
 pub mod plan;
 pub mod render;
+pub mod robot;
 pub mod scene;
 pub mod sim;
 pub mod support;

@@ -1,0 +1,786 @@
+//! The reference robot executor: it accepts approved plans once (by idempotency key), runs them
+//! one at a time in the physics twin with a robot's per-step timing, stops a plan when an object
+//! falls, and keeps every plan's record on disk so that a restart loses nothing and re-runs no
+//! finished step.
+//!
+//! The state folder holds one JSON file per plan (`plans/ID.json`), rewritten atomically on every
+//! change and before the submitter is answered. On start, plans that were running are marked
+//! `interrupted` (the cell's state after a crash is unknown, so a person must look before anything
+//! moves again) and accepted ones are queued again in submission order.
+
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use super::envelope::{Envelope, EnvelopeError, canonical_json, sha256};
+use crate::plan::simulate::{Rehearsal, SimulateOptions};
+use crate::plan::{Action, Plan};
+use crate::scene::{ObjectId, Scene};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlanStatus {
+    Accepted,
+    Running,
+    Succeeded,
+    Failed,
+    Aborted,
+    Interrupted,
+}
+
+impl PlanStatus {
+    pub fn is_final(self) -> bool {
+        !matches!(self, PlanStatus::Accepted | PlanStatus::Running)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PlanStatus::Accepted => "accepted",
+            PlanStatus::Running => "running",
+            PlanStatus::Succeeded => "succeeded",
+            PlanStatus::Failed => "failed",
+            PlanStatus::Aborted => "aborted",
+            PlanStatus::Interrupted => "interrupted",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Moved {
+    pub object: ObjectId,
+    pub mm: f64,
+}
+
+/// One finished step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepProgress {
+    pub index: usize,
+    pub action: String,
+    pub object: ObjectId,
+    pub arm: String,
+    /// Nothing else moved.
+    pub ok: bool,
+    /// Other objects that moved more than 5 mm.
+    pub moved: Vec<Moved>,
+    pub started_at: String,
+    pub finished_at: String,
+}
+
+/// Everything the executor knows about one submitted plan; also its file in the state folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanRecord {
+    pub id: String,
+    /// Submission order.
+    pub seq: u64,
+    pub idempotency_key: String,
+    /// SHA-256 of the envelope's canonical JSON: a replay under the same key must match it.
+    pub envelope_sha256: String,
+    pub envelope: Envelope,
+    pub status: PlanStatus,
+    pub steps: usize,
+    pub steps_done: usize,
+    pub progress: Vec<StepProgress>,
+    pub message: Option<String>,
+    pub abort_requested: bool,
+    pub submitted_at: String,
+    pub updated_at: String,
+}
+
+/// How long each action takes on the robot, seconds, before `time_scale`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    pub extract: f64,
+    pub hold: f64,
+    pub release: f64,
+    pub carry: f64,
+    pub place: f64,
+    pub push: f64,
+    /// Multiplies every duration: 1 is a real cell's pace, 0 runs as fast as the twin computes.
+    pub time_scale: f64,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        // A UR-class arm: approach, grasp, withdraw about 4 s; regrasps and releases 1-2 s.
+        Self {
+            extract: 4.0,
+            hold: 1.5,
+            release: 1.0,
+            carry: 5.0,
+            place: 3.0,
+            push: 3.0,
+            time_scale: 1.0,
+        }
+    }
+}
+
+impl Timing {
+    fn of(&self, action: Action) -> Duration {
+        let s = match action {
+            Action::Extract => self.extract,
+            Action::Hold => self.hold,
+            Action::Release => self.release,
+            Action::Move => self.carry,
+            Action::Place => self.place,
+            Action::Push | Action::Topple => self.push,
+        };
+        Duration::from_secs_f64((s * self.time_scale).max(0.0))
+    }
+}
+
+/// A scene the cell knows, by content hash.
+pub struct KnownScene {
+    pub name: String,
+    pub sha256: String,
+    pub scene: Arc<Scene>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SubmitError {
+    #[error(transparent)]
+    Envelope(#[from] EnvelopeError),
+    #[error("idempotency key already used for a different submission (plan {existing_id})")]
+    KeyReused { existing_id: String },
+    #[error("cannot record the plan: {0}")]
+    Store(std::io::Error),
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum AbortError {
+    #[error("no plan {0}")]
+    NotFound(String),
+    #[error("plan {id} has already {}", .status.name())]
+    Finished { id: String, status: PlanStatus },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    #[error("cannot use state folder {}: {source}", .dir.display())]
+    Dir {
+        dir: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {message}", .path.display())]
+    Record { path: PathBuf, message: String },
+}
+
+/// A new submission, or the earlier one a retry maps to.
+#[derive(Debug)]
+pub enum Submitted {
+    Created(PlanRecord),
+    Replayed(PlanRecord),
+}
+
+struct State {
+    plans: HashMap<String, PlanRecord>,
+    by_key: HashMap<String, String>,
+    queue: VecDeque<String>,
+    next_seq: u64,
+    shutdown: bool,
+}
+
+struct Shared {
+    state: Mutex<State>,
+    wake: Condvar,
+    dir: PathBuf,
+    scenes: Vec<KnownScene>,
+    timing: Timing,
+    sim: SimulateOptions,
+}
+
+/// The executor; clones share it.
+#[derive(Clone)]
+pub struct Executor {
+    shared: Arc<Shared>,
+}
+
+fn now() -> String {
+    chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true)
+}
+
+fn plans_dir(dir: &Path) -> PathBuf {
+    dir.join("plans")
+}
+
+impl Executor {
+    /// Opens (or creates) the state folder and recovers its plans; `start` begins executing.
+    pub fn open(
+        dir: &Path,
+        scenes: Vec<KnownScene>,
+        timing: Timing,
+        sim: SimulateOptions,
+    ) -> Result<Executor, OpenError> {
+        let plans = plans_dir(dir);
+        std::fs::create_dir_all(&plans).map_err(|source| OpenError::Dir {
+            dir: dir.to_path_buf(),
+            source,
+        })?;
+        let mut records = Vec::new();
+        let entries = std::fs::read_dir(&plans).map_err(|source| OpenError::Dir {
+            dir: dir.to_path_buf(),
+            source,
+        })?;
+        for entry in entries {
+            let path = entry
+                .map_err(|source| OpenError::Dir {
+                    dir: dir.to_path_buf(),
+                    source,
+                })?
+                .path();
+            if path.extension().is_none_or(|e| e != "json") {
+                continue; // temporaries of an interrupted write
+            }
+            let text = std::fs::read(&path).map_err(|e| OpenError::Record {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            let record: PlanRecord =
+                serde_json::from_slice(&text).map_err(|e| OpenError::Record {
+                    path: path.clone(),
+                    message: e.to_string(),
+                })?;
+            records.push(record);
+        }
+        records.sort_by_key(|r| r.seq);
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State {
+                plans: HashMap::new(),
+                by_key: HashMap::new(),
+                queue: VecDeque::new(),
+                next_seq: records.last().map_or(0, |r| r.seq + 1),
+                shutdown: false,
+            }),
+            wake: Condvar::new(),
+            dir: dir.to_path_buf(),
+            scenes,
+            timing,
+            sim,
+        });
+        {
+            let mut state = shared.state.lock().expect("executor lock");
+            for mut r in records {
+                match r.status {
+                    PlanStatus::Running => {
+                        r.status = PlanStatus::Interrupted;
+                        r.message = Some(format!(
+                            "the executor stopped during step {} of {}; steps 1 to {} were done; check the cell before planning again",
+                            r.steps_done + 1,
+                            r.steps,
+                            r.steps_done
+                        ));
+                        r.updated_at = now();
+                        shared.persist(&r).map_err(|e| OpenError::Record {
+                            path: plans_dir(dir).join(format!("{}.json", r.id)),
+                            message: e.to_string(),
+                        })?;
+                    }
+                    PlanStatus::Accepted => state.queue.push_back(r.id.clone()),
+                    _ => {}
+                }
+                state.by_key.insert(r.idempotency_key.clone(), r.id.clone());
+                state.plans.insert(r.id.clone(), r);
+            }
+        }
+        Ok(Executor { shared })
+    }
+
+    /// Starts the thread that executes queued plans, one at a time.
+    pub fn start(&self) -> std::thread::JoinHandle<()> {
+        let me = self.clone();
+        std::thread::Builder::new()
+            .name("executor".into())
+            .spawn(move || me.work())
+            .expect("can spawn the executor thread")
+    }
+
+    /// Stops the executor thread after its current step; the running plan stays `running` on
+    /// disk and is reported interrupted on the next start.
+    pub fn shutdown(&self) {
+        self.shared.lock().shutdown = true;
+        self.shared.wake.notify_all();
+    }
+
+    /// Checks and records a submission; the same key and body again returns the first record.
+    pub fn submit(&self, key: &str, body: &[u8]) -> Result<Submitted, SubmitError> {
+        let envelope = Envelope::parse(body)?;
+        let envelope_sha256 = sha256(
+            canonical_json(&serde_json::to_value(&envelope).expect("envelope to JSON")).as_bytes(),
+        );
+        {
+            let state = self.shared.lock();
+            if let Some(id) = state.by_key.get(key) {
+                let existing = &state.plans[id];
+                return if existing.envelope_sha256 == envelope_sha256 {
+                    Ok(Submitted::Replayed(existing.clone()))
+                } else {
+                    Err(SubmitError::KeyReused {
+                        existing_id: id.clone(),
+                    })
+                };
+            }
+        }
+        let (plan, _) = self.check(&envelope)?;
+        let mut state = self.shared.lock();
+        // Another request with the key may have won while the plan was checked.
+        if let Some(id) = state.by_key.get(key) {
+            let existing = &state.plans[id];
+            return if existing.envelope_sha256 == envelope_sha256 {
+                Ok(Submitted::Replayed(existing.clone()))
+            } else {
+                Err(SubmitError::KeyReused {
+                    existing_id: id.clone(),
+                })
+            };
+        }
+        let t = now();
+        let record = PlanRecord {
+            id: uuid::Uuid::new_v4().to_string(),
+            seq: state.next_seq,
+            idempotency_key: key.to_string(),
+            envelope_sha256,
+            envelope,
+            status: PlanStatus::Accepted,
+            steps: plan.steps.len(),
+            steps_done: 0,
+            progress: Vec::new(),
+            message: None,
+            abort_requested: false,
+            submitted_at: t.clone(),
+            updated_at: t,
+        };
+        // On disk before anyone hears of it.
+        self.shared.persist(&record).map_err(SubmitError::Store)?;
+        state.next_seq += 1;
+        state.by_key.insert(key.to_string(), record.id.clone());
+        state.plans.insert(record.id.clone(), record.clone());
+        state.queue.push_back(record.id.clone());
+        drop(state);
+        self.shared.wake.notify_all();
+        Ok(Submitted::Created(record))
+    }
+
+    /// The plan the envelope carries, checked against the scene it names.
+    fn check(&self, envelope: &Envelope) -> Result<(Plan, &KnownScene), EnvelopeError> {
+        let scenes = &self.shared.scenes;
+        let known = scenes
+            .iter()
+            .find(|s| s.sha256 == envelope.scene.sha256)
+            .or_else(|| scenes.iter().find(|s| s.name == envelope.scene.name))
+            .ok_or_else(|| EnvelopeError::UnknownScene {
+                name: envelope.scene.name.clone(),
+                sha256: envelope.scene.sha256.clone(),
+            })?;
+        let plan = envelope.check_against(&known.scene, &known.sha256)?;
+        Ok((plan, known))
+    }
+
+    pub fn get(&self, id: &str) -> Option<PlanRecord> {
+        self.shared.lock().plans.get(id).cloned()
+    }
+
+    /// Every plan, in submission order.
+    pub fn list(&self) -> Vec<PlanRecord> {
+        let mut all: Vec<PlanRecord> = self.shared.lock().plans.values().cloned().collect();
+        all.sort_by_key(|r| r.seq);
+        all
+    }
+
+    /// Aborts a plan: at once if it has not started, after the current step if it is running.
+    pub fn abort(&self, id: &str) -> Result<PlanRecord, AbortError> {
+        let mut state = self.shared.lock();
+        let record = state
+            .plans
+            .get_mut(id)
+            .ok_or_else(|| AbortError::NotFound(id.to_string()))?;
+        if record.status.is_final() {
+            return Err(AbortError::Finished {
+                id: id.to_string(),
+                status: record.status,
+            });
+        }
+        record.abort_requested = true;
+        if record.status == PlanStatus::Accepted {
+            record.status = PlanStatus::Aborted;
+            record.message = Some("aborted before it started".into());
+        }
+        record.updated_at = now();
+        let record = record.clone();
+        // An abort that is not on disk could be lost in a crash and the plan run after all.
+        if let Err(e) = self.shared.persist(&record) {
+            tracing::error!("cannot record the abort of {id}: {e}");
+        }
+        state.queue.retain(|q| q != id);
+        drop(state);
+        self.shared.wake.notify_all();
+        Ok(record)
+    }
+
+    fn work(&self) {
+        loop {
+            let id = {
+                let mut state = self.shared.lock();
+                loop {
+                    if state.shutdown {
+                        return;
+                    }
+                    if let Some(id) = state.queue.pop_front() {
+                        break id;
+                    }
+                    state = self.shared.wake.wait(state).expect("executor lock");
+                }
+            };
+            self.run(&id);
+        }
+    }
+
+    /// Updates a plan's record in memory and on disk.
+    fn update(&self, id: &str, change: impl FnOnce(&mut PlanRecord)) -> Option<PlanRecord> {
+        let mut state = self.shared.lock();
+        if state.shutdown {
+            // Stopped as if the process had died: the next start sees the last record written.
+            return None;
+        }
+        let record = state.plans.get_mut(id)?;
+        change(record);
+        record.updated_at = now();
+        let record = record.clone();
+        if let Err(e) = self.shared.persist(&record) {
+            tracing::error!("cannot record plan {id}: {e}");
+        }
+        Some(record)
+    }
+
+    fn run(&self, id: &str) {
+        let Some(record) = self.update(id, |r| r.status = PlanStatus::Running) else {
+            return;
+        };
+        let checked = self.check(&record.envelope);
+        let (plan, known) = match checked {
+            Ok(x) => x,
+            Err(e) => {
+                self.update(id, |r| {
+                    r.status = PlanStatus::Failed;
+                    r.message = Some(format!("refused at start: {e}"));
+                });
+                return;
+            }
+        };
+        let scene = Arc::clone(&known.scene);
+        let opts = self.shared.sim.clone();
+        let mut rehearsal = match Rehearsal::new(&scene, &plan, &opts) {
+            Ok(r) => r,
+            Err(e) => {
+                self.update(id, |r| {
+                    r.status = PlanStatus::Failed;
+                    r.message = Some(format!("cannot run in the physics twin: {e}"));
+                });
+                return;
+            }
+        };
+        for (index, step) in plan.steps.iter().enumerate() {
+            if self.stop_requested(id) {
+                return self.stopped(id, index);
+            }
+            let started = Instant::now();
+            let started_at = now();
+            let report = match rehearsal.step() {
+                Some(Ok(r)) => r.clone(),
+                Some(Err(e)) => {
+                    self.update(id, |r| {
+                        r.status = PlanStatus::Failed;
+                        r.message = Some(format!("step {}: {e}", index + 1));
+                    });
+                    return;
+                }
+                None => break,
+            };
+            // The robot's pace: the step lasts as long as the arm would take.
+            // An abort during the wait still lets the arm finish the motion it is in.
+            let _finished_in_time = self.wait_or_stop(id, self.shared.timing.of(step.action), started);
+            let progress = StepProgress {
+                index,
+                action: step.action.name().into(),
+                object: step.object,
+                arm: step.arm.to_string(),
+                ok: report.ok,
+                moved: report
+                    .moved
+                    .iter()
+                    .map(|(o, d)| Moved {
+                        object: *o,
+                        mm: (d * 1000.0 * 10.0).round() / 10.0,
+                    })
+                    .collect(),
+                started_at,
+                finished_at: now(),
+            };
+            let fell = progress.moved.clone();
+            self.update(id, |r| {
+                r.progress.push(progress);
+                r.steps_done = index + 1;
+            });
+            if !fell.is_empty() {
+                let what: Vec<String> = fell
+                    .iter()
+                    .map(|m| format!("object {} moved {:.0} mm", m.object, m.mm))
+                    .collect();
+                self.update(id, |r| {
+                    r.status = PlanStatus::Failed;
+                    r.message = Some(format!(
+                        "stopped after step {}: {} (an object fell, paper 000 Algorithm 1)",
+                        index + 1,
+                        what.join(", ")
+                    ));
+                });
+                return;
+            }
+        }
+        if self.stop_requested(id) && rehearsal.done() < plan.steps.len() {
+            return self.stopped(id, rehearsal.done());
+        }
+        let report = rehearsal.finish();
+        self.update(id, |r| {
+            if report.success {
+                r.status = PlanStatus::Succeeded;
+                r.message = None;
+            } else {
+                r.status = PlanStatus::Failed;
+                r.message = Some(format!(
+                    "every step ran but the task is not done: objects {:?} remain",
+                    report.remaining
+                ));
+            }
+        });
+    }
+
+    fn stop_requested(&self, id: &str) -> bool {
+        let state = self.shared.lock();
+        state.shutdown || state.plans.get(id).is_some_and(|r| r.abort_requested)
+    }
+
+    /// After an abort (or a shutdown) between steps.
+    fn stopped(&self, id: &str, done: usize) {
+        if self.shared.lock().shutdown {
+            return; // stays `running` on disk: the next start reports it interrupted
+        }
+        self.update(id, |r| {
+            r.status = PlanStatus::Aborted;
+            r.message = Some(format!("aborted after {done} of {} steps", r.steps));
+        });
+    }
+
+    /// Waits until `since + length`; false when an abort or shutdown came first.
+    fn wait_or_stop(&self, id: &str, length: Duration, since: Instant) -> bool {
+        let mut state = self.shared.lock();
+        loop {
+            if state.shutdown || state.plans.get(id).is_some_and(|r| r.abort_requested) {
+                return false;
+            }
+            let left = length.saturating_sub(since.elapsed());
+            if left.is_zero() {
+                return true;
+            }
+            state = self
+                .shared
+                .wake
+                .wait_timeout(state, left)
+                .expect("executor lock")
+                .0;
+        }
+    }
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().expect("executor lock")
+    }
+
+    fn persist(&self, record: &PlanRecord) -> std::io::Result<()> {
+        let path = plans_dir(&self.dir).join(format!("{}.json", record.id));
+        let text = serde_json::to_vec_pretty(record).expect("a record serialises");
+        crate::io::write_atomic(&path, &text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{Arm, Step, Task};
+    use crate::robot::envelope::SceneIdentity;
+
+    fn cell(dir: &Path, time_scale: f64) -> Executor {
+        let scene = Arc::new(crate::testing::column(64, 48));
+        Executor::open(
+            dir,
+            vec![KnownScene {
+                name: "column".into(),
+                sha256: "c0ffee".into(),
+                scene,
+            }],
+            Timing {
+                time_scale,
+                ..Timing::default()
+            },
+            SimulateOptions::default(),
+        )
+        .unwrap()
+    }
+
+    fn envelope(steps: &[(Action, ObjectId)]) -> Vec<u8> {
+        let plan = Plan {
+            scene: "column".into(),
+            task: Task::Extract {
+                target: steps.last().expect("a step").1,
+            },
+            planner: "test".into(),
+            steps: steps
+                .iter()
+                .map(|(a, o)| Step::new(*a, *o, Arm::Right))
+                .collect(),
+        };
+        let id = SceneIdentity {
+            name: "column".into(),
+            sha256: "c0ffee".into(),
+        };
+        Envelope::new(&plan, id, "Ada", "2026-12-12T10:00:00Z")
+            .to_json()
+            .into_bytes()
+    }
+
+    fn wait_final(ex: &Executor, id: &str) -> PlanRecord {
+        for _ in 0..2000 {
+            let r = ex.get(id).unwrap();
+            if r.status.is_final() {
+                return r;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        panic!("plan {id} never finished: {:?}", ex.get(id));
+    }
+
+    const TOP_DOWN: [(Action, ObjectId); 3] = [
+        (Action::Extract, 3),
+        (Action::Extract, 2),
+        (Action::Extract, 1),
+    ];
+
+    #[test]
+    fn a_safe_plan_runs_to_the_end_and_its_record_survives() {
+        let dir = tempfile::tempdir().unwrap();
+        let ex = cell(dir.path(), 0.0);
+        ex.start();
+        let Submitted::Created(r) = ex.submit("k1", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!("a new key creates a plan");
+        };
+        let done = wait_final(&ex, &r.id);
+        assert_eq!(done.status, PlanStatus::Succeeded, "{:?}", done.message);
+        assert_eq!((done.steps_done, done.steps), (3, 3));
+        assert!(done.progress.iter().all(|p| p.ok));
+        ex.shutdown();
+        let again = cell(dir.path(), 0.0);
+        assert_eq!(again.get(&r.id).unwrap(), done);
+    }
+
+    #[test]
+    fn the_same_key_runs_once_and_a_different_body_under_it_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let ex = cell(dir.path(), 0.0);
+        let body = envelope(&TOP_DOWN);
+        let mut ids = std::collections::BTreeSet::new();
+        for _ in 0..20 {
+            match ex.submit("same", &body).unwrap() {
+                Submitted::Created(r) | Submitted::Replayed(r) => ids.insert(r.id),
+            };
+        }
+        assert_eq!(ids.len(), 1);
+        assert_eq!(ex.list().len(), 1);
+        let other = envelope(&[(Action::Extract, 3)]);
+        assert!(matches!(
+            ex.submit("same", &other),
+            Err(SubmitError::KeyReused { .. })
+        ));
+    }
+
+    #[test]
+    fn pulling_the_bottom_box_stops_the_plan_when_the_column_falls() {
+        let dir = tempfile::tempdir().unwrap();
+        let ex = cell(dir.path(), 0.0);
+        ex.start();
+        let bottom_first = [(Action::Extract, 1), (Action::Extract, 2), (Action::Extract, 3)];
+        let Submitted::Created(r) = ex.submit("k", &envelope(&bottom_first)).unwrap() else {
+            panic!()
+        };
+        let done = wait_final(&ex, &r.id);
+        assert_eq!(done.status, PlanStatus::Failed);
+        assert_eq!(done.steps_done, 1, "nothing runs after the fall");
+        assert!(done.message.unwrap().contains("fell"));
+    }
+
+    #[test]
+    fn unknown_objects_and_scenes_are_refused_before_anything_is_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let ex = cell(dir.path(), 0.0);
+        let err = ex.submit("a", &envelope(&[(Action::Extract, 9)])).unwrap_err();
+        assert!(matches!(&err, SubmitError::Envelope(e) if e.code() == "invalid_plan"), "{err}");
+        let mut other: serde_json::Value = serde_json::from_slice(&envelope(&TOP_DOWN)).unwrap();
+        other["scene"]["sha256"] = "beef".into();
+        let err = ex.submit("b", other.to_string().as_bytes()).unwrap_err();
+        assert!(matches!(&err, SubmitError::Envelope(e) if e.code() == "scene_hash_mismatch"), "{err}");
+        assert!(ex.list().is_empty());
+        assert_eq!(std::fs::read_dir(plans_dir(dir.path())).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn an_abort_stops_a_running_plan_between_steps() {
+        let dir = tempfile::tempdir().unwrap();
+        // Each extraction takes 4 s at this pace: the abort lands during the first.
+        let ex = cell(dir.path(), 1.0);
+        ex.start();
+        let Submitted::Created(r) = ex.submit("k", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        while ex.get(&r.id).unwrap().status != PlanStatus::Running {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        ex.abort(&r.id).unwrap();
+        let done = wait_final(&ex, &r.id);
+        assert_eq!(done.status, PlanStatus::Aborted);
+        assert!(done.steps_done <= 1, "{done:?}");
+        assert!(matches!(ex.abort(&r.id), Err(AbortError::Finished { .. })));
+    }
+
+    #[test]
+    fn a_restart_reports_the_running_plan_interrupted_and_runs_the_queued_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = cell(dir.path(), 1.0);
+        first.start();
+        let Submitted::Created(running) = first.submit("a", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        let Submitted::Created(queued) = first.submit("b", &envelope(&TOP_DOWN[..1])).unwrap()
+        else {
+            panic!()
+        };
+        while first.get(&running.id).unwrap().status != PlanStatus::Running {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // A crash: the first executor is gone without a word (its thread stops at shutdown).
+        first.shutdown();
+        let second = cell(dir.path(), 0.0);
+        let r = second.get(&running.id).unwrap();
+        assert_eq!(r.status, PlanStatus::Interrupted);
+        assert!(r.message.unwrap().contains("check the cell"));
+        second.start();
+        assert_eq!(wait_final(&second, &queued.id).status, PlanStatus::Succeeded);
+        // The interrupted plan is not run again, and its key still maps to it.
+        assert_eq!(second.get(&running.id).unwrap().status, PlanStatus::Interrupted);
+        assert!(matches!(
+            second.submit("a", &envelope(&TOP_DOWN)).unwrap(),
+            Submitted::Replayed(p) if p.id == running.id
+        ));
+    }
+}
