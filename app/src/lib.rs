@@ -2,4 +2,5 @@
 //! frame benchmark all drive the same code.
 
 pub mod record;
+pub mod robot;
 pub mod workbench;

@@ -2,6 +2,7 @@
 //! rely on its command names and JSON fields, so they change only by addition; this binary is the
 //! only place that turns core errors into exit codes and one-line messages.
 
+mod dispatch;
 mod inspect;
 mod plan;
 mod progress;
@@ -62,6 +63,14 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The reference robot executor: takes approved plans over HTTP and runs them in the twin.
+    RobotSim(dispatch::RobotSimArgs),
+    /// Send an approved plan to the robot (through the outbox, with retries).
+    Send(dispatch::SendArgs),
+    /// A sent plan's status and per-step progress.
+    Status(dispatch::StatusArgs),
+    /// Abort a sent plan (after its current step if it is running).
+    Abort(dispatch::StatusArgs),
     /// Show a scene's objects and ground-truth support relations.
     Inspect {
         /// Scene folder.
@@ -76,6 +85,8 @@ enum Command {
 enum BenchCommand {
     /// Each extraction planner's success rate in the physics twin over generated scenes.
     Planners(plan::BenchPlannersArgs),
+    /// The robot API under load: submissions from concurrent clients on loopback.
+    Robot(dispatch::BenchRobotArgs),
 }
 
 fn main() -> ExitCode {
@@ -124,5 +135,10 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Bench(BenchCommand::Planners(args)) => plan::bench_planners(&args),
         Command::Candidates(args) => plan::candidates(&args),
         Command::Record(args) => recording::run(&args),
+        Command::RobotSim(args) => dispatch::robot_sim(&args),
+        Command::Send(args) => dispatch::send(&args),
+        Command::Status(args) => dispatch::status(&args),
+        Command::Abort(args) => dispatch::abort(&args),
+        Command::Bench(BenchCommand::Robot(args)) => dispatch::bench_robot(&args),
     }
 }

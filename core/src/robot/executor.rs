@@ -369,7 +369,13 @@ impl Executor {
         let known = scenes
             .iter()
             .find(|s| s.sha256 == envelope.scene.sha256)
-            .or_else(|| scenes.iter().find(|s| s.name == envelope.scene.name))
+            .or_else(|| {
+                // Plans name scenes by the path they were planned from; the cell by folder name.
+                let name = Path::new(&envelope.scene.name)
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned());
+                scenes.iter().find(|s| Some(&s.name) == name.as_ref())
+            })
             .ok_or_else(|| EnvelopeError::UnknownScene {
                 name: envelope.scene.name.clone(),
                 sha256: envelope.scene.sha256.clone(),

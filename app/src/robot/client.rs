@@ -1,0 +1,272 @@
+//! The robot API's client (blocking, for the command line and the workbench's job threads), and
+//! the outbox: every approved plan is written there before it is sent, and leaves it only when
+//! the robot has answered for it, so that a plan approved while the robot is unreachable goes out
+//! when it comes back, under the same idempotency key.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+/// Where the robot is and how to reach it.
+#[derive(Debug, Clone)]
+pub struct Link {
+    /// Base URL, such as `http://127.0.0.1:8750`.
+    pub url: String,
+    pub token: String,
+    /// Attempts per request before giving up (1 = no retry).
+    pub attempts: u32,
+    /// Wait before the first retry; doubled after each, up to 5 s.
+    pub backoff: Duration,
+    pub timeout: Duration,
+}
+
+impl Link {
+    pub fn new(url: &str, token: &str) -> Self {
+        Self {
+            url: url.trim_end_matches('/').to_string(),
+            token: token.to_string(),
+            attempts: 5,
+            backoff: Duration::from_millis(200),
+            timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The robot could not be reached (or answered 5xx / 429) after every attempt.
+    #[error("the robot at {url} is unreachable after {attempts} attempts: {last}")]
+    Unreachable {
+        url: String,
+        attempts: u32,
+        last: String,
+    },
+    /// The robot answered and refused.
+    #[error("the robot refused ({status} {code}): {message}")]
+    Refused {
+        status: u16,
+        code: String,
+        message: String,
+        body: Value,
+    },
+    #[error("the robot's answer is not JSON: {0}")]
+    BadAnswer(String),
+}
+
+/// What a request came back with.
+#[derive(Debug, Clone)]
+pub struct Answer {
+    pub status: u16,
+    pub body: Value,
+}
+
+fn agent(link: &Link) -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .timeout_global(Some(link.timeout))
+        .http_status_as_error(false)
+        .build()
+        .into()
+}
+
+/// Sends one request with retries: connection failures, 5xx and 429 are retried with back-off,
+/// other answers are returned (4xx as [`LinkError::Refused`]).
+fn request(link: &Link, method: &str, path: &str, body: Option<(&str, &[u8])>) -> Result<Answer, LinkError> {
+    let agent = agent(link);
+    let url = format!("{}{path}", link.url);
+    let mut wait = link.backoff;
+    let mut last = String::new();
+    for attempt in 1..=link.attempts.max(1) {
+        let auth = format!("Bearer {}", link.token);
+        let sent = match (method, body) {
+            ("POST", Some((key, bytes))) => agent
+                .post(&url)
+                .header("Authorization", &auth)
+                .header("Idempotency-Key", key)
+                .content_type("application/json")
+                .send(bytes),
+            ("POST", None) => agent.post(&url).header("Authorization", &auth).send_empty(),
+            _ => agent.get(&url).header("Authorization", &auth).call(),
+        };
+        match sent {
+            Ok(mut response) => {
+                let status = response.status().as_u16();
+                let text = response.body_mut().read_to_string().unwrap_or_default();
+                if status >= 500 || status == 429 {
+                    last = format!("HTTP {status}: {text}");
+                } else {
+                    let body: Value = serde_json::from_str(&text)
+                        .map_err(|e| LinkError::BadAnswer(format!("HTTP {status}: {e}")))?;
+                    if status >= 400 {
+                        return Err(LinkError::Refused {
+                            status,
+                            code: body["error"].as_str().unwrap_or("?").to_string(),
+                            message: body["message"].as_str().unwrap_or("").to_string(),
+                            body,
+                        });
+                    }
+                    return Ok(Answer { status, body });
+                }
+            }
+            Err(e) => last = e.to_string(),
+        }
+        if attempt < link.attempts {
+            tracing::info!("attempt {attempt} to reach {url} failed ({last}); retrying in {wait:?}");
+            std::thread::sleep(wait);
+            wait = (wait * 2).min(Duration::from_secs(5));
+        }
+    }
+    Err(LinkError::Unreachable {
+        url,
+        attempts: link.attempts.max(1),
+        last,
+    })
+}
+
+/// Submits an envelope under an idempotency key.
+pub fn submit(link: &Link, key: &str, envelope: &[u8]) -> Result<Answer, LinkError> {
+    request(link, "POST", "/v1/plans", Some((key, envelope)))
+}
+
+pub fn status(link: &Link, id: &str) -> Result<Answer, LinkError> {
+    request(link, "GET", &format!("/v1/plans/{id}"), None)
+}
+
+pub fn abort(link: &Link, id: &str) -> Result<Answer, LinkError> {
+    request(link, "POST", &format!("/v1/plans/{id}/abort"), None)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The outbox.
+
+/// One approved plan waiting to be sent: `OUTBOX/KEY.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Pending {
+    pub key: String,
+    /// The envelope exactly as approved; retries send these bytes.
+    pub envelope: Value,
+    pub queued_at: String,
+}
+
+/// What became of one pending plan when the outbox was flushed.
+#[derive(Debug)]
+pub enum Delivery {
+    /// The robot accepted it (now or earlier): its plan id and status.
+    Sent { key: String, id: String, status: String },
+    /// The robot refused it; it moved to `OUTBOX/refused/`.
+    Refused { key: String, error: String },
+    /// Still waiting.
+    Waiting { key: String, error: String },
+}
+
+/// The default outbox: `$XDG_STATE_HOME/cairn/outbox`, else `~/.local/state/cairn/outbox`.
+pub fn default_outbox() -> PathBuf {
+    if let Some(state) = std::env::var_os("XDG_STATE_HOME").filter(|s| !s.is_empty()) {
+        return PathBuf::from(state).join("cairn").join("outbox");
+    }
+    match std::env::var_os("HOME").filter(|s| !s.is_empty()) {
+        Some(home) => PathBuf::from(home).join(".local/state/cairn/outbox"),
+        None => PathBuf::from(".cairn-outbox"),
+    }
+}
+
+/// The idempotency key of an approval: one per plan and scene, so that sending the same plan
+/// for the same scene twice runs it once.
+pub fn key_for(envelope: &cairn_core::robot::envelope::Envelope) -> String {
+    let both = format!("{}:{}", envelope.scene.sha256, envelope.plan_sha256);
+    cairn_core::robot::envelope::sha256(both.as_bytes())[..32].to_string()
+}
+
+/// Puts an envelope in the outbox (atomically) unless one with its key is already waiting, and
+/// returns the key. A waiting one is kept as it is: its bytes are what the robot may have seen.
+pub fn enqueue(outbox: &Path, envelope: &cairn_core::robot::envelope::Envelope) -> std::io::Result<String> {
+    std::fs::create_dir_all(outbox)?;
+    let key = key_for(envelope);
+    let path = outbox.join(format!("{key}.json"));
+    if !path.exists() {
+        let pending = Pending {
+            key: key.clone(),
+            envelope: serde_json::to_value(envelope).expect("envelope to JSON"),
+            queued_at: chrono::Utc::now().to_rfc3339(),
+        };
+        let text = serde_json::to_string_pretty(&pending).expect("pending to JSON") + "\n";
+        cairn_core::io::write_atomic(&path, text.as_bytes())?;
+    }
+    Ok(key)
+}
+
+/// Every waiting plan, oldest first.
+pub fn pending(outbox: &Path) -> std::io::Result<Vec<(PathBuf, Pending)>> {
+    let mut all = Vec::new();
+    let entries = match std::fs::read_dir(outbox) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(all),
+        Err(e) => return Err(e),
+    };
+    for entry in entries {
+        let path = entry?.path();
+        if path.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path)?;
+        match serde_json::from_str::<Pending>(&text) {
+            Ok(p) => all.push((path, p)),
+            Err(e) => tracing::warn!("{}: not an outbox entry ({e}); left alone", path.display()),
+        }
+    }
+    all.sort_by(|a, b| a.1.queued_at.cmp(&b.1.queued_at).then(a.1.key.cmp(&b.1.key)));
+    Ok(all)
+}
+
+/// Sends every waiting plan; each leaves the outbox once the robot has answered for it.
+pub fn flush(outbox: &Path, link: &Link) -> std::io::Result<Vec<Delivery>> {
+    let mut out = Vec::new();
+    for (path, p) in pending(outbox)? {
+        let bytes = serde_json::to_vec(&p.envelope).expect("envelope to JSON");
+        match submit(link, &p.key, &bytes) {
+            Ok(a) => {
+                std::fs::remove_file(&path)?;
+                out.push(Delivery::Sent {
+                    key: p.key,
+                    id: a.body["id"].as_str().unwrap_or("").to_string(),
+                    status: a.body["status"].as_str().unwrap_or("").to_string(),
+                });
+            }
+            // The same plan was approved again (another time or operator) and is already there.
+            Err(LinkError::Refused { status: 409, body, .. })
+                if body["error"] == "idempotency_key_reused" =>
+            {
+                std::fs::remove_file(&path)?;
+                let id = body["plan_id"].as_str().unwrap_or("").to_string();
+                let status = status_of(link, &id);
+                out.push(Delivery::Sent {
+                    key: p.key,
+                    id,
+                    status,
+                });
+            }
+            Err(e @ LinkError::Refused { .. }) => {
+                let refused = outbox.join("refused");
+                std::fs::create_dir_all(&refused)?;
+                std::fs::rename(&path, refused.join(path.file_name().expect("a file name")))?;
+                out.push(Delivery::Refused {
+                    key: p.key,
+                    error: e.to_string(),
+                });
+            }
+            Err(e) => out.push(Delivery::Waiting {
+                key: p.key,
+                error: e.to_string(),
+            }),
+        }
+    }
+    Ok(out)
+}
+
+fn status_of(link: &Link, id: &str) -> String {
+    status(link, id)
+        .ok()
+        .and_then(|a| a.body["status"].as_str().map(str::to_string))
+        .unwrap_or_default()
+}
