@@ -10,7 +10,7 @@ use cairn_app::robot::client::{self, Delivery, Link, LinkError};
 use cairn_app::robot::server;
 use cairn_core::plan::simulate::SimulateOptions;
 use cairn_core::robot::envelope::{Envelope, SceneIdentity, scene_sha256};
-use cairn_core::robot::executor::{Executor, KnownScene, Timing};
+use cairn_core::robot::executor::{Executor, KnownScene, Timing, folder_name};
 use clap::Args;
 use serde_json::json;
 
@@ -111,7 +111,8 @@ fn scene_dirs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
             dirs.push(p.clone());
             continue;
         }
-        let entries = std::fs::read_dir(p).with_context(|| format!("{}: no scenes here", p.display()))?;
+        let entries =
+            std::fs::read_dir(p).with_context(|| format!("{}: no scenes here", p.display()))?;
         let mut found: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|d| d.join("scene.json").is_file())
@@ -131,7 +132,12 @@ fn known_scenes(paths: &[PathBuf]) -> Result<Vec<KnownScene>> {
         .map(|dir| {
             let scene = cairn_core::scene::format::load(&dir)?;
             Ok(KnownScene {
-                name: dir.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned()),
+                name: folder_name(
+                    &dir.canonicalize()
+                        .unwrap_or_else(|_| dir.clone())
+                        .display()
+                        .to_string(),
+                ),
                 sha256: scene_sha256(&dir)?,
                 scene: Arc::new(scene),
             })
@@ -171,8 +177,9 @@ pub fn robot_sim(args: &RobotSimArgs) -> Result<()> {
             let ctrl_c = tokio::signal::ctrl_c();
             #[cfg(unix)]
             {
-                let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-                    .expect("can watch SIGTERM");
+                let mut term =
+                    tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+                        .expect("can watch SIGTERM");
                 tokio::select! { _ = ctrl_c => {}, _ = term.recv() => {} }
             }
             #[cfg(not(unix))]
@@ -187,25 +194,81 @@ pub fn robot_sim(args: &RobotSimArgs) -> Result<()> {
     })
 }
 
-pub fn send(args: &SendArgs) -> Result<()> {
-    let scene = cairn_core::scene::format::load(&args.scene)?;
-    let plan = cairn_core::plan::load(&args.plan, &scene)?;
-    let operator = args.operator.trim();
+#[derive(Args)]
+pub struct ApproveArgs {
+    /// Scene folder the plan was made for.
+    scene: PathBuf,
+    /// The plan (PLAN.json).
+    plan: PathBuf,
+    /// The approving operator's name.
+    #[arg(long)]
+    operator: String,
+    /// Where the envelope goes (default: PLAN.approved.json beside the plan).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// The approved-plan envelope for a checked plan, approved now by `operator`.
+fn approve_envelope(
+    scene_dir: &std::path::Path,
+    plan: &std::path::Path,
+    operator: &str,
+) -> Result<Envelope> {
+    let scene = cairn_core::scene::format::load(scene_dir)?;
+    let plan = cairn_core::plan::load(plan, &scene)?;
+    let folder = scene_dir
+        .canonicalize()
+        .unwrap_or_else(|_| scene_dir.to_path_buf());
+    let folder = folder.file_name().map(|n| n.to_string_lossy().into_owned());
+    if folder.as_deref() != Some(folder_name(&plan.scene).as_str()) {
+        bail!(
+            "the plan is for scene `{}`, not {}",
+            plan.scene,
+            scene_dir.display()
+        );
+    }
+    let operator = operator.trim();
     if operator.is_empty() {
         bail!("--operator must name the approving operator");
     }
     let identity = SceneIdentity {
         name: plan.scene.clone(),
-        sha256: scene_sha256(&args.scene)?,
+        sha256: scene_sha256(scene_dir)?,
     };
-    let envelope = Envelope::new(&plan, identity, operator, &chrono::Utc::now().to_rfc3339());
+    Ok(Envelope::new(
+        &plan,
+        identity,
+        operator,
+        &chrono::Utc::now().to_rfc3339(),
+    ))
+}
+
+pub fn approve(args: &ApproveArgs) -> Result<()> {
+    let envelope = approve_envelope(&args.scene, &args.plan, &args.operator)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let stem = args
+            .plan
+            .file_stem()
+            .map_or("PLAN".into(), |s| s.to_string_lossy().into_owned());
+        args.plan.with_file_name(format!("{stem}.approved.json"))
+    });
+    cairn_core::io::write_atomic(&out, envelope.to_json().as_bytes())
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    println!("{}", out.display());
+    Ok(())
+}
+
+pub fn send(args: &SendArgs) -> Result<()> {
+    let envelope = approve_envelope(&args.scene, &args.plan, &args.operator)?;
     let outbox = args.outbox.clone().unwrap_or_else(client::default_outbox);
     let key = client::enqueue(&outbox, &envelope)
         .with_context(|| format!("cannot write to the outbox {}", outbox.display()))?;
     let deliveries = client::flush(&outbox, &args.link.link())
         .with_context(|| format!("cannot read the outbox {}", outbox.display()))?;
     let mine = deliveries.iter().find(|d| match d {
-        Delivery::Sent { key: k, .. } | Delivery::Refused { key: k, .. } | Delivery::Waiting { key: k, .. } => *k == key,
+        Delivery::Sent { key: k, .. }
+        | Delivery::Refused { key: k, .. }
+        | Delivery::Waiting { key: k, .. } => *k == key,
     });
     for d in &deliveries {
         match d {
@@ -255,7 +318,10 @@ fn print_status(body: &serde_json::Value, json: bool) {
         body["status"].as_str().unwrap_or("?"),
         body["steps_done"],
         body["steps"],
-        body["message"].as_str().map(|m| format!(" ({m})")).unwrap_or_default()
+        body["message"]
+            .as_str()
+            .map(|m| format!(" ({m})"))
+            .unwrap_or_default()
     );
 }
 
@@ -344,7 +410,11 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
                             &chrono::Utc::now().to_rfc3339(),
                         );
                         let t = Instant::now();
-                        let a = client::submit(link, &format!("bench-{i}"), envelope.to_json().as_bytes())?;
+                        let a = client::submit(
+                            link,
+                            &format!("bench-{i}"),
+                            envelope.to_json().as_bytes(),
+                        )?;
                         out.push((t.elapsed(), a.body["id"].as_str().unwrap_or("").to_string()));
                         bar.inc(1);
                     }
@@ -352,7 +422,10 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().expect("a client thread")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a client thread"))
+            .collect()
     });
     let wall = started.elapsed();
     bar.finish_and_clear();
@@ -367,7 +440,12 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
     // Every submission again, under its key: each must map to the plan it made.
     let replayed = (0..args.submissions.min(100))
         .filter(|i| {
-            let envelope = Envelope::new(&plan, identity.clone(), &format!("bench {i}"), "2026-01-01T00:00:00Z");
+            let envelope = Envelope::new(
+                &plan,
+                identity.clone(),
+                &format!("bench {i}"),
+                "2026-01-01T00:00:00Z",
+            );
             matches!(
                 client::submit(&link, &format!("bench-{i}"), envelope.to_json().as_bytes()),
                 Err(LinkError::Refused { status: 409, .. })

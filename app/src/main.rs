@@ -65,6 +65,8 @@ enum Command {
     Bench(BenchCommand),
     /// The reference robot executor: takes approved plans over HTTP and runs them in the twin.
     RobotSim(dispatch::RobotSimArgs),
+    /// Approve a plan: write its approved-plan envelope (scene hash, operator, plan hash).
+    Approve(dispatch::ApproveArgs),
     /// Send an approved plan to the robot (through the outbox, with retries).
     Send(dispatch::SendArgs),
     /// A sent plan's status and per-step progress.
@@ -136,6 +138,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Candidates(args) => plan::candidates(&args),
         Command::Record(args) => recording::run(&args),
         Command::RobotSim(args) => dispatch::robot_sim(&args),
+        Command::Approve(args) => dispatch::approve(&args),
         Command::Send(args) => dispatch::send(&args),
         Command::Status(args) => dispatch::status(&args),
         Command::Abort(args) => dispatch::abort(&args),

@@ -2,6 +2,7 @@
 
 mod plan;
 mod record;
+mod robot;
 mod scenes;
 mod support;
 

@@ -72,7 +72,12 @@ fn agent(link: &Link) -> ureq::Agent {
 
 /// Sends one request with retries: connection failures, 5xx and 429 are retried with back-off,
 /// other answers are returned (4xx as [`LinkError::Refused`]).
-fn request(link: &Link, method: &str, path: &str, body: Option<(&str, &[u8])>) -> Result<Answer, LinkError> {
+fn request(
+    link: &Link,
+    method: &str,
+    path: &str,
+    body: Option<(&str, &[u8])>,
+) -> Result<Answer, LinkError> {
     let agent = agent(link);
     let url = format!("{}{path}", link.url);
     let mut wait = link.backoff;
@@ -112,7 +117,9 @@ fn request(link: &Link, method: &str, path: &str, body: Option<(&str, &[u8])>) -
             Err(e) => last = e.to_string(),
         }
         if attempt < link.attempts {
-            tracing::info!("attempt {attempt} to reach {url} failed ({last}); retrying in {wait:?}");
+            tracing::info!(
+                "attempt {attempt} to reach {url} failed ({last}); retrying in {wait:?}"
+            );
             std::thread::sleep(wait);
             wait = (wait * 2).min(Duration::from_secs(5));
         }
@@ -153,7 +160,11 @@ pub struct Pending {
 #[derive(Debug)]
 pub enum Delivery {
     /// The robot accepted it (now or earlier): its plan id and status.
-    Sent { key: String, id: String, status: String },
+    Sent {
+        key: String,
+        id: String,
+        status: String,
+    },
     /// The robot refused it; it moved to `OUTBOX/refused/`.
     Refused { key: String, error: String },
     /// Still waiting.
@@ -180,7 +191,10 @@ pub fn key_for(envelope: &cairn_core::robot::envelope::Envelope) -> String {
 
 /// Puts an envelope in the outbox (atomically) unless one with its key is already waiting, and
 /// returns the key. A waiting one is kept as it is: its bytes are what the robot may have seen.
-pub fn enqueue(outbox: &Path, envelope: &cairn_core::robot::envelope::Envelope) -> std::io::Result<String> {
+pub fn enqueue(
+    outbox: &Path,
+    envelope: &cairn_core::robot::envelope::Envelope,
+) -> std::io::Result<String> {
     std::fs::create_dir_all(outbox)?;
     let key = key_for(envelope);
     let path = outbox.join(format!("{key}.json"));
@@ -215,7 +229,11 @@ pub fn pending(outbox: &Path) -> std::io::Result<Vec<(PathBuf, Pending)>> {
             Err(e) => tracing::warn!("{}: not an outbox entry ({e}); left alone", path.display()),
         }
     }
-    all.sort_by(|a, b| a.1.queued_at.cmp(&b.1.queued_at).then(a.1.key.cmp(&b.1.key)));
+    all.sort_by(|a, b| {
+        a.1.queued_at
+            .cmp(&b.1.queued_at)
+            .then(a.1.key.cmp(&b.1.key))
+    });
     Ok(all)
 }
 
@@ -234,9 +252,9 @@ pub fn flush(outbox: &Path, link: &Link) -> std::io::Result<Vec<Delivery>> {
                 });
             }
             // The same plan was approved again (another time or operator) and is already there.
-            Err(LinkError::Refused { status: 409, body, .. })
-                if body["error"] == "idempotency_key_reused" =>
-            {
+            Err(LinkError::Refused {
+                status: 409, body, ..
+            }) if body["error"] == "idempotency_key_reused" => {
                 std::fs::remove_file(&path)?;
                 let id = body["plan_id"].as_str().unwrap_or("").to_string();
                 let status = status_of(link, &id);

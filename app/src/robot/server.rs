@@ -48,7 +48,12 @@ fn error(status: StatusCode, code: &str, message: impl Into<String>) -> Response
     error_with(status, code, message, json!({}))
 }
 
-fn error_with(status: StatusCode, code: &str, message: impl Into<String>, extra: Value) -> Response {
+fn error_with(
+    status: StatusCode,
+    code: &str,
+    message: impl Into<String>,
+    extra: Value,
+) -> Response {
     let mut body = json!({"error": code, "message": message.into()});
     if let (Some(b), Some(e)) = (body.as_object_mut(), extra.as_object()) {
         b.extend(e.clone());
@@ -140,7 +145,9 @@ async fn submit(
                 "an `Idempotency-Key` header is required, so that a retry cannot run a plan twice",
             );
         }
-        Some(Ok(k)) if !k.is_empty() && k.len() <= KEY_LIMIT && k.bytes().all(|b| b.is_ascii_graphic()) => {
+        Some(Ok(k))
+            if !k.is_empty() && k.len() <= KEY_LIMIT && k.bytes().all(|b| b.is_ascii_graphic()) =>
+        {
             k.to_string()
         }
         Some(_) => {
@@ -184,7 +191,9 @@ async fn submit(
             }
             response
         }
-        Ok(Ok(Submitted::Replayed(r))) => (StatusCode::OK, axum::Json(status_json(&r))).into_response(),
+        Ok(Ok(Submitted::Replayed(r))) => {
+            (StatusCode::OK, axum::Json(status_json(&r))).into_response()
+        }
         Ok(Err(SubmitError::Envelope(e))) => {
             let status = if e.code() == "malformed_json" || e.code() == "invalid_envelope" {
                 StatusCode::BAD_REQUEST
@@ -219,7 +228,9 @@ async fn abort(State(app): State<App>, Path(id): Path<String>) -> Response {
     let executor = app.executor.clone();
     match tokio::task::spawn_blocking(move || executor.abort(&id)).await {
         Ok(Ok(r)) => axum::Json(status_json(&r)).into_response(),
-        Ok(Err(e @ AbortError::NotFound(_))) => error(StatusCode::NOT_FOUND, "not_found", e.to_string()),
+        Ok(Err(e @ AbortError::NotFound(_))) => {
+            error(StatusCode::NOT_FOUND, "not_found", e.to_string())
+        }
         Ok(Err(e @ AbortError::Finished { .. })) => {
             error(StatusCode::CONFLICT, "already_finished", e.to_string())
         }

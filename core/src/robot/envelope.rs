@@ -103,11 +103,7 @@ impl EnvelopeError {
 }
 
 fn hex(digest: impl AsRef<[u8]>) -> String {
-    digest
-        .as_ref()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    digest.as_ref().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Lowercase hex SHA-256 of bytes.
@@ -316,15 +312,22 @@ mod tests {
 
     #[test]
     fn canonical_json_ignores_key_order_and_whitespace() {
-        let a: serde_json::Value = serde_json::from_str(r#"{"b": [1, {"y": 2, "x": 1}], "a": "q"}"#).unwrap();
-        let b: serde_json::Value = serde_json::from_str(r#"{"a":"q","b":[1,{"x":1,"y":2}]}"#).unwrap();
+        let a: serde_json::Value =
+            serde_json::from_str(r#"{"b": [1, {"y": 2, "x": 1}], "a": "q"}"#).unwrap();
+        let b: serde_json::Value =
+            serde_json::from_str(r#"{"a":"q","b":[1,{"x":1,"y":2}]}"#).unwrap();
         assert_eq!(canonical_json(&a), r#"{"a":"q","b":[1,{"x":1,"y":2}]}"#);
         assert_eq!(plan_sha256(&a), plan_sha256(&b));
     }
 
     #[test]
     fn an_envelope_round_trips_and_a_changed_plan_is_caught() {
-        let env = Envelope::new(&plan_for("s", 1), identity("abc"), "Ada", "2026-12-12T10:00:00Z");
+        let env = Envelope::new(
+            &plan_for("s", 1),
+            identity("abc"),
+            "Ada",
+            "2026-12-12T10:00:00Z",
+        );
         let parsed = Envelope::parse(env.to_json().as_bytes()).unwrap();
         assert_eq!(parsed, env);
         let mut tampered = env.clone();
@@ -335,13 +338,38 @@ mod tests {
 
     #[test]
     fn bad_envelopes_name_the_field() {
-        let env = Envelope::new(&plan_for("s", 1), identity("abc"), "Ada", "2026-12-12T10:00:00Z");
+        let env = Envelope::new(
+            &plan_for("s", 1),
+            identity("abc"),
+            "Ada",
+            "2026-12-12T10:00:00Z",
+        );
         let cases: Vec<(serde_json::Value, &str, &str)> = vec![
-            (serde_json::json!({"version": 2}), "version", "unsupported_version"),
-            (serde_json::json!({"operator": " "}), "operator", "invalid_envelope"),
-            (serde_json::json!({"approved_at": "yesterday"}), "approved_at", "invalid_envelope"),
-            (serde_json::json!({"format": "other"}), "format", "invalid_envelope"),
-            (serde_json::json!({"scene": {"name": "s"}}), "scene", "invalid_envelope"),
+            (
+                serde_json::json!({"version": 2}),
+                "version",
+                "unsupported_version",
+            ),
+            (
+                serde_json::json!({"operator": " "}),
+                "operator",
+                "invalid_envelope",
+            ),
+            (
+                serde_json::json!({"approved_at": "yesterday"}),
+                "approved_at",
+                "invalid_envelope",
+            ),
+            (
+                serde_json::json!({"format": "other"}),
+                "format",
+                "invalid_envelope",
+            ),
+            (
+                serde_json::json!({"scene": {"name": "s"}}),
+                "scene",
+                "invalid_envelope",
+            ),
         ];
         for (patch, field, code) in cases {
             let mut v = serde_json::to_value(&env).unwrap();
@@ -352,14 +380,30 @@ mod tests {
             assert_eq!(err.code(), code, "{patch}: {err}");
             assert!(err.field().unwrap().starts_with(field), "{patch}: {err:?}");
         }
-        assert_eq!(Envelope::parse(b"{not json").unwrap_err().code(), "malformed_json");
+        assert_eq!(
+            Envelope::parse(b"{not json").unwrap_err().code(),
+            "malformed_json"
+        );
     }
 
     #[test]
     fn the_scene_hash_covers_every_file_and_its_name() {
-        let a = scene_sha256_of(&[("scene.json", b"{}"), ("depth.png", b"d"), ("masks.png", b"m")]);
-        let b = scene_sha256_of(&[("scene.json", b"{}"), ("depth.png", b"e"), ("masks.png", b"m")]);
-        let c = scene_sha256_of(&[("scene.json", b"{}"), ("depth.png", b"d"), ("masks.png", b"m"), ("rgb.png", b"")]);
+        let a = scene_sha256_of(&[
+            ("scene.json", b"{}"),
+            ("depth.png", b"d"),
+            ("masks.png", b"m"),
+        ]);
+        let b = scene_sha256_of(&[
+            ("scene.json", b"{}"),
+            ("depth.png", b"e"),
+            ("masks.png", b"m"),
+        ]);
+        let c = scene_sha256_of(&[
+            ("scene.json", b"{}"),
+            ("depth.png", b"d"),
+            ("masks.png", b"m"),
+            ("rgb.png", b""),
+        ]);
         assert_ne!(a, b);
         assert_ne!(a, c, "an empty colour image still counts");
         assert_eq!(a.len(), 64);
@@ -368,14 +412,35 @@ mod tests {
     #[test]
     fn a_plan_is_checked_against_the_scene_it_names() {
         let scene = crate::testing::column(64, 48);
-        let env = Envelope::new(&plan_for("s", 1), identity("abc"), "Ada", "2026-12-12T10:00:00Z");
+        let env = Envelope::new(
+            &plan_for("s", 1),
+            identity("abc"),
+            "Ada",
+            "2026-12-12T10:00:00Z",
+        );
         assert!(env.check_against(&scene, "abc").is_ok());
-        assert_eq!(env.check_against(&scene, "def").unwrap_err().code(), "scene_hash_mismatch");
-        let unknown = Envelope::new(&plan_for("s", 9), identity("abc"), "Ada", "2026-12-12T10:00:00Z");
+        assert_eq!(
+            env.check_against(&scene, "def").unwrap_err().code(),
+            "scene_hash_mismatch"
+        );
+        let unknown = Envelope::new(
+            &plan_for("s", 9),
+            identity("abc"),
+            "Ada",
+            "2026-12-12T10:00:00Z",
+        );
         let err = unknown.check_against(&scene, "abc").unwrap_err();
         assert_eq!(err.code(), "invalid_plan");
         assert!(err.to_string().contains("unknown object 9"), "{err}");
-        let other = Envelope::new(&plan_for("t", 1), identity("abc"), "Ada", "2026-12-12T10:00:00Z");
-        assert_eq!(other.check_against(&scene, "abc").unwrap_err().code(), "scene_mismatch");
+        let other = Envelope::new(
+            &plan_for("t", 1),
+            identity("abc"),
+            "Ada",
+            "2026-12-12T10:00:00Z",
+        );
+        assert_eq!(
+            other.check_against(&scene, "abc").unwrap_err().code(),
+            "scene_mismatch"
+        );
     }
 }

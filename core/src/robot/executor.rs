@@ -202,6 +202,13 @@ fn now() -> String {
     chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true)
 }
 
+/// The last component of a scene path as a plan names it (`scenes/default/` is `default`).
+pub fn folder_name(scene: &str) -> String {
+    Path::new(scene)
+        .file_name()
+        .map_or_else(|| scene.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
 fn plans_dir(dir: &Path) -> PathBuf {
     dir.join("plans")
 }
@@ -371,16 +378,20 @@ impl Executor {
             .find(|s| s.sha256 == envelope.scene.sha256)
             .or_else(|| {
                 // Plans name scenes by the path they were planned from; the cell by folder name.
-                let name = Path::new(&envelope.scene.name)
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned());
-                scenes.iter().find(|s| Some(&s.name) == name.as_ref())
+                let name = folder_name(&envelope.scene.name);
+                scenes.iter().find(|s| s.name == name)
             })
             .ok_or_else(|| EnvelopeError::UnknownScene {
                 name: envelope.scene.name.clone(),
                 sha256: envelope.scene.sha256.clone(),
             })?;
         let plan = envelope.check_against(&known.scene, &known.sha256)?;
+        if folder_name(&plan.scene) != known.name {
+            return Err(EnvelopeError::SceneNameMismatch {
+                plan: plan.scene.clone(),
+                envelope: format!("{} (the scene with that content here)", known.name),
+            });
+        }
         Ok((plan, known))
     }
 
@@ -506,7 +517,8 @@ impl Executor {
             };
             // The robot's pace: the step lasts as long as the arm would take.
             // An abort during the wait still lets the arm finish the motion it is in.
-            let _finished_in_time = self.wait_or_stop(id, self.shared.timing.of(step.action), started);
+            let _finished_in_time =
+                self.wait_or_stop(id, self.shared.timing.of(step.action), started);
             let progress = StepProgress {
                 index,
                 action: step.action.name().into(),
@@ -716,7 +728,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let ex = cell(dir.path(), 0.0);
         ex.start();
-        let bottom_first = [(Action::Extract, 1), (Action::Extract, 2), (Action::Extract, 3)];
+        let bottom_first = [
+            (Action::Extract, 1),
+            (Action::Extract, 2),
+            (Action::Extract, 3),
+        ];
         let Submitted::Created(r) = ex.submit("k", &envelope(&bottom_first)).unwrap() else {
             panic!()
         };
@@ -730,12 +746,20 @@ mod tests {
     fn unknown_objects_and_scenes_are_refused_before_anything_is_recorded() {
         let dir = tempfile::tempdir().unwrap();
         let ex = cell(dir.path(), 0.0);
-        let err = ex.submit("a", &envelope(&[(Action::Extract, 9)])).unwrap_err();
-        assert!(matches!(&err, SubmitError::Envelope(e) if e.code() == "invalid_plan"), "{err}");
+        let err = ex
+            .submit("a", &envelope(&[(Action::Extract, 9)]))
+            .unwrap_err();
+        assert!(
+            matches!(&err, SubmitError::Envelope(e) if e.code() == "invalid_plan"),
+            "{err}"
+        );
         let mut other: serde_json::Value = serde_json::from_slice(&envelope(&TOP_DOWN)).unwrap();
         other["scene"]["sha256"] = "beef".into();
         let err = ex.submit("b", other.to_string().as_bytes()).unwrap_err();
-        assert!(matches!(&err, SubmitError::Envelope(e) if e.code() == "scene_hash_mismatch"), "{err}");
+        assert!(
+            matches!(&err, SubmitError::Envelope(e) if e.code() == "scene_hash_mismatch"),
+            "{err}"
+        );
         assert!(ex.list().is_empty());
         assert_eq!(std::fs::read_dir(plans_dir(dir.path())).unwrap().count(), 0);
     }
@@ -781,9 +805,15 @@ mod tests {
         assert_eq!(r.status, PlanStatus::Interrupted);
         assert!(r.message.unwrap().contains("check the cell"));
         second.start();
-        assert_eq!(wait_final(&second, &queued.id).status, PlanStatus::Succeeded);
+        assert_eq!(
+            wait_final(&second, &queued.id).status,
+            PlanStatus::Succeeded
+        );
         // The interrupted plan is not run again, and its key still maps to it.
-        assert_eq!(second.get(&running.id).unwrap().status, PlanStatus::Interrupted);
+        assert_eq!(
+            second.get(&running.id).unwrap().status,
+            PlanStatus::Interrupted
+        );
         assert!(matches!(
             second.submit("a", &envelope(&TOP_DOWN)).unwrap(),
             Submitted::Replayed(p) if p.id == running.id
