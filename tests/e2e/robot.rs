@@ -12,7 +12,13 @@ use crate::{cairn, cairn_ok, failed, root};
 
 const TOKEN: &str = "e2e-token";
 
-type Case = (Option<&'static str>, Option<&'static str>, String, u16, &'static str);
+type Case = (
+    Option<&'static str>,
+    Option<&'static str>,
+    String,
+    u16,
+    &'static str,
+);
 
 /// A running `cairn robot-sim`; killed (as by a crash) when dropped.
 struct RobotSim {

@@ -1,6 +1,7 @@
 //! The workbench driven through its UI with egui_kittest: labels are found in the accessibility
 //! tree and clicked, keys are pressed, and the tests check the state and files that result.
 
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use cairn_app::workbench::{Settings, Workbench};
@@ -87,7 +88,10 @@ fn order(h: &Harness<'_, Workbench>) -> Vec<ObjectId> {
 fn plan_step_through_reorder_and_undo() {
     let mut h = default_workbench();
     settle(&mut h);
-    assert_eq!(h.state().doc.as_ref().unwrap().name, "default (built in)");
+    assert_eq!(
+        h.state().doc.as_ref().unwrap().title(),
+        "default (built in)"
+    );
     // Object 1 (the bottom cereal box) holds up most of the pile.
     click_object(&mut h, 1);
     assert_eq!(h.state().selection, Some(1));
@@ -165,6 +169,80 @@ fn plan_step_through_reorder_and_undo() {
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(v["operator"], "grace");
     assert_eq!(v["plan"]["target"], 1);
+    assert!(cairn_core::robot::envelope::Envelope::parse(text.as_bytes()).is_ok());
+    // Send it to a robot on loopback and follow it there until it has run.
+    let robot = Robot::start();
+    h.state_mut().settings.robot_url = robot.url.clone();
+    h.state_mut().robot.token = robot.token.clone();
+    h.state_mut().robot.outbox = dir.path().join("outbox");
+    h.get_by_label("Send to robot").click();
+    let start = Instant::now();
+    loop {
+        h.run_steps(2);
+        let summary = h.state().robot.summary().unwrap_or_default();
+        if summary.contains("succeeded") {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the robot never finished: {summary}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let plans = robot.executor.list();
+    assert_eq!(plans.len(), 1);
+    assert_eq!(plans[0].envelope.operator, "grace");
+}
+
+/// The robot API with the reference executor, in this process, on a free loopback port.
+struct Robot {
+    url: String,
+    token: String,
+    executor: cairn_core::robot::executor::Executor,
+    _state: tempfile::TempDir,
+}
+
+impl Robot {
+    fn start() -> Robot {
+        use cairn_core::robot::executor::{Executor, KnownScene, Timing};
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/default");
+        let state = tempfile::tempdir().unwrap();
+        let executor = Executor::open(
+            state.path(),
+            vec![KnownScene {
+                name: "default".into(),
+                sha256: cairn_core::robot::envelope::scene_sha256(&dir).unwrap(),
+                scene: std::sync::Arc::new(cairn_core::scene::format::load(&dir).unwrap()),
+            }],
+            Timing {
+                time_scale: 0.0,
+                ..Timing::default()
+            },
+            Default::default(),
+        )
+        .unwrap();
+        executor.start();
+        let token = "kittest".to_string();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (serving, t) = (executor.clone(), token.clone());
+        std::thread::spawn(move || {
+            let runtime = tokio::runtime::Runtime::new().unwrap();
+            runtime.block_on(async move {
+                let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+                tx.send(listener.local_addr().unwrap()).unwrap();
+                cairn_app::robot::server::serve(listener, serving, &t, std::future::pending())
+                    .await
+                    .unwrap();
+            });
+        });
+        let addr = rx.recv().unwrap();
+        Robot {
+            url: format!("http://{addr}"),
+            token,
+            executor,
+            _state: state,
+        }
+    }
 }
 
 #[test]

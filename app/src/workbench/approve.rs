@@ -1,12 +1,12 @@
 //! Approving a plan: a dialog with the plan's summary, its risks and the scene it was made for,
-//! which needs the operator's name and an explicit confirmation. Until the robot link exists,
-//! approving writes the approved plan file beside the plan.
+//! which needs the operator's name and an explicit confirmation. Approving writes the
+//! approved-plan envelope (docs/robot-api.md) beside the plan; sending sends that file.
 
 use std::path::PathBuf;
 
 use cairn_core::plan::planners::PlannerConfig;
+use cairn_core::robot::envelope::{Envelope, SceneIdentity, scene_sha256};
 use eframe::egui;
-use serde_json::json;
 
 use super::Workbench;
 
@@ -38,7 +38,7 @@ fn approved_path(wb: &Workbench) -> PathBuf {
     dir.join("PLAN.approved.json")
 }
 
-/// Writes the approved plan atomically.
+/// Writes the approved-plan envelope atomically.
 pub fn write(wb: &mut Workbench) -> Result<PathBuf, String> {
     let (Some(editor), Some(doc)) = (&wb.plan.editor, &wb.doc) else {
         return Err("there is no plan to approve".into());
@@ -47,18 +47,15 @@ pub fn write(wb: &mut Workbench) -> Result<PathBuf, String> {
     if operator.is_empty() {
         return Err("type the operator's name".into());
     }
-    let plan: serde_json::Value =
-        serde_json::from_str(&editor.plan().to_json()).map_err(|e| e.to_string())?;
-    let doc_json = json!({
-        "version": 1,
-        "scene": doc.name,
-        "operator": operator,
-        "approved_at": chrono::Utc::now().to_rfc3339(),
-        "plan": plan,
-    });
+    let sha256 = scene_sha256(&doc.dir).map_err(|e| format!("cannot hash the scene: {e}"))?;
+    let plan = editor.plan();
+    let identity = SceneIdentity {
+        name: plan.scene.clone(),
+        sha256,
+    };
+    let envelope = Envelope::new(plan, identity, operator, &chrono::Utc::now().to_rfc3339());
     let path = approved_path(wb);
-    let text = serde_json::to_string_pretty(&doc_json).map_err(|e| e.to_string())? + "\n";
-    cairn_core::io::write_atomic(&path, text.as_bytes())
+    cairn_core::io::write_atomic(&path, envelope.to_json().as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(path)
 }
@@ -162,8 +159,15 @@ pub fn ui(wb: &mut Workbench, ctx: &egui::Context) {
                 wb.approve.open = false;
             }
         });
-        if let Some(p) = &wb.approve.written {
+        if let Some(p) = wb.approve.written.clone() {
             ui.label(format!("Approved plan written to {}", p.display()));
+            super::robot::settings_ui(wb, ui);
+            if ui.button("Send to robot").clicked() {
+                super::robot::send(wb, ui.ctx(), &p);
+            }
+            if let Some(r) = wb.robot.summary() {
+                ui.label(r);
+            }
         }
         if let Some(e) = &wb.approve.error {
             ui.colored_label(egui::Color32::from_rgb(200, 40, 40), e);

@@ -79,11 +79,20 @@ impl Document {
                 .map_err(|e| format!("cannot unpack the built-in scene: {e}"))?;
         }
         let mut doc = Document::open(copy.path())?;
-        doc.name = "default (built in)".to_string();
+        doc.name = "default".to_string();
         doc.built_in = true;
         doc.siblings = Vec::new();
         doc._copy = Some(copy);
         Ok(doc)
+    }
+
+    /// The name as the title bar shows it.
+    pub fn title(&self) -> String {
+        if self.built_in {
+            format!("{} (built in)", self.name)
+        } else {
+            self.name.clone()
+        }
     }
 
     /// The scene folder `step` places after (positive) or before (negative) this one.

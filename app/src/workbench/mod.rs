@@ -13,6 +13,7 @@ pub mod document;
 pub mod graph_panel;
 pub mod jobs;
 pub mod plan_panel;
+pub mod robot;
 pub mod scene_view;
 pub mod view3d;
 
@@ -73,6 +74,8 @@ pub struct Settings {
     pub new_object: [f64; 3],
     pub margin: f64,
     pub bin: String,
+    /// The robot cell's API (docs/robot-api.yaml).
+    pub robot_url: String,
 }
 
 impl Default for Settings {
@@ -89,6 +92,7 @@ impl Default for Settings {
             new_object: [40.0, 120.0, 80.0],
             margin: 10.0,
             bin: String::new(),
+            robot_url: "http://127.0.0.1:8750".into(),
         }
     }
 }
@@ -113,6 +117,7 @@ pub enum Output {
     Edited(Box<Edited>),
     /// Something to tell the user, such as how sending to the Rerun viewer went.
     Note(String),
+    Robot(robot::RobotOutput),
 }
 
 pub struct Planned {
@@ -154,6 +159,7 @@ pub struct Workbench {
     pub plan: plan_panel::PlanPanel,
     pub annotate: annotate::Annotator,
     pub approve: approve::Approval,
+    pub robot: robot::RobotLink,
     pub open_text: String,
     analyses: HashMap<(u64, PredictorKind), Slot>,
     jobs: jobs::Jobs<Output>,
@@ -173,6 +179,7 @@ impl Workbench {
             plan: Default::default(),
             annotate: Default::default(),
             approve: Default::default(),
+            robot: Default::default(),
             open_text: String::new(),
             analyses: HashMap::new(),
             jobs: Default::default(),
@@ -323,6 +330,7 @@ impl Workbench {
                 Output::Planned(result) => self.plan.planned(*result),
                 Output::Edited(edited) => self.plan.edited(*edited),
                 Output::Note(text) => self.plan.message = Some(text),
+                Output::Robot(output) => robot::finished(self, output),
             }
         }
     }
@@ -331,6 +339,7 @@ impl Workbench {
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.collect_jobs();
+        robot::poll(self, &ctx);
         self.keyboard(&ctx);
         if self.plan.pending_load {
             self.plan.pending_load = false;
@@ -363,7 +372,7 @@ impl Workbench {
             ui.horizontal(|ui| {
                 ui.strong("Cairn");
                 ui.separator();
-                let name = self.doc.as_ref().map_or("no scene", |d| d.name.as_str());
+                let name = self.doc.as_ref().map_or("no scene".into(), |d| d.title());
                 ui.label(format!("Scene: {name}"));
                 ui.separator();
                 ui.add(
@@ -428,6 +437,10 @@ impl Workbench {
                 if let Some(m) = &self.plan.message {
                     ui.separator();
                     ui.label(m);
+                }
+                if let Some(r) = self.robot.summary() {
+                    ui.separator();
+                    ui.label(r);
                 }
             });
         });
