@@ -452,6 +452,36 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
             )
         })
         .count();
+    // The peer in the same run: as many status reads (no disk write) from as many clients.
+    let id_list: Vec<String> = ids.iter().cloned().collect();
+    let read_start = Instant::now();
+    let reads: Vec<Duration> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..args.clients.max(1))
+            .map(|c| {
+                let (link, id_list) = (&link, &id_list);
+                s.spawn(move || {
+                    let mut out = Vec::new();
+                    for id in id_list.iter().skip(c * per_client).take(per_client) {
+                        let t = Instant::now();
+                        if client::status(link, id).is_ok() {
+                            out.push(t.elapsed());
+                        }
+                    }
+                    out
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a client thread"))
+            .collect()
+    });
+    let read_wall = read_start.elapsed();
+    let mut reads = reads;
+    reads.sort();
+    let read_p50 = reads
+        .get(reads.len() / 2)
+        .map_or(0.0, |d| d.as_secs_f64() * 1000.0);
     let recorded = executor.list().len();
     let _ = stop_tx.send(());
     runtime.block_on(serving)??;
@@ -475,6 +505,12 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
         "seconds": wall.as_secs_f64(),
         "per_second": latencies.len() as f64 / wall.as_secs_f64(),
         "latency_ms": {"p50": pct(0.5), "p95": pct(0.95), "p99": pct(0.99), "max": pct(1.0)},
+        "status_reads": {
+            "count": reads.len(),
+            "per_second": reads.len() as f64 / read_wall.as_secs_f64(),
+            "p50_ms": read_p50,
+        },
+        "submit_to_read_p50": pct(0.5) / read_p50.max(1e-9),
     });
     if args.json {
         println!("{report}");
@@ -492,6 +528,13 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
             recorded,
             lost,
             duplicated
+        );
+        println!(
+            "peer, same run: {} status reads at {:.0} per second, p50 {:.1} ms; a submission's p50 is {:.1}x a read's (the fsync before the answer)",
+            reads.len(),
+            reads.len() as f64 / read_wall.as_secs_f64(),
+            read_p50,
+            pct(0.5) / read_p50.max(1e-9)
         );
     }
     if lost > 0 || duplicated > 0 {
