@@ -223,6 +223,12 @@ fn bad_tokens_and_tampered_plans_are_refused_and_nothing_runs() {
             cairn_core::robot::envelope::plan_sha256(&rehashed["plan"]).into();
         let mut other_scene = env.clone();
         other_scene["scene"]["sha256"] = "0".repeat(64).into();
+        // The plan (and the envelope's name) say single-box; the hash is two-on-target's.
+        let mut misnamed = env.clone();
+        misnamed["plan"]["scene"] = "elsewhere/single-box".into();
+        misnamed["scene"]["name"] = "elsewhere/single-box".into();
+        misnamed["plan_sha256"] =
+            cairn_core::robot::envelope::plan_sha256(&misnamed["plan"]).into();
         let mut version = env.clone();
         version["version"] = 9.into();
         let mut no_operator = env.clone();
