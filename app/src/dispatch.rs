@@ -261,9 +261,10 @@ pub fn approve(args: &ApproveArgs) -> Result<()> {
 pub fn send(args: &SendArgs) -> Result<()> {
     let envelope = approve_envelope(&args.scene, &args.plan, &args.operator)?;
     let outbox = args.outbox.clone().unwrap_or_else(client::default_outbox);
-    let key = client::enqueue(&outbox, &envelope)
+    let link = args.link.link();
+    let key = client::enqueue(&outbox, &link, &envelope)
         .with_context(|| format!("cannot write to the outbox {}", outbox.display()))?;
-    let deliveries = client::flush(&outbox, &args.link.link())
+    let deliveries = client::flush(&outbox, &link)
         .with_context(|| format!("cannot read the outbox {}", outbox.display()))?;
     let mine = deliveries.iter().find(|d| match d {
         Delivery::Sent { key: k, .. }

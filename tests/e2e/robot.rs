@@ -28,8 +28,12 @@ struct RobotSim {
 
 impl RobotSim {
     fn start(state: &Path, time_scale: f64) -> RobotSim {
+        Self::start_on("127.0.0.1:0", state, time_scale)
+    }
+
+    fn start_on(listen: &str, state: &Path, time_scale: f64) -> RobotSim {
         let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
-            .args(["robot-sim", "--listen", "127.0.0.1:0", "--token", TOKEN])
+            .args(["robot-sim", "--listen", listen, "--token", TOKEN])
             .arg("--state")
             .arg(state)
             .arg("--scenes")
@@ -419,9 +423,10 @@ fn a_plan_approved_while_the_robot_is_away_goes_out_when_it_returns() {
         "single-box",
         &["--task", "extract", "--target", "1"],
     );
-    // A port nobody listens on.
+    // The robot's port, with nobody listening on it yet.
     let free = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    let away = format!("http://{}", free.local_addr().unwrap());
+    let addr = free.local_addr().unwrap().to_string();
+    let away = format!("http://{addr}");
     drop(free);
     let mut send = vec!["send".to_string(), scene("single-box"), plan.clone()];
     send.extend([
@@ -441,7 +446,24 @@ fn a_plan_approved_while_the_robot_is_away_goes_out_when_it_returns() {
     let waiting: Vec<_> = std::fs::read_dir(&outbox).unwrap().collect();
     assert_eq!(waiting.len(), 1);
 
-    let sim = RobotSim::start(&tmp.path().join("state"), 0.0);
+    let sim = RobotSim::start_on(&addr, &tmp.path().join("state"), 0.0);
+    assert_eq!(sim.url, format!("http://{addr}"));
+    // Another robot's plans stay where they are: only this robot's go to it.
+    let mut elsewhere = vec!["send".to_string(), scene("single-box"), plan.clone()];
+    elsewhere.extend(
+        [
+            "--to",
+            "http://127.0.0.1:9",
+            "--token",
+            TOKEN,
+            "--attempts",
+            "1",
+        ]
+        .map(String::from),
+    );
+    elsewhere.extend(["--operator", "Ada", "--outbox"].map(String::from));
+    elsewhere.push(outbox.display().to_string());
+    failed(run(&elsewhere));
     let mut again = vec!["send".to_string(), scene("single-box"), plan];
     again.extend(link_args(&sim.url));
     again.extend(["--operator", "Ada", "--json", "--outbox"].map(String::from));
@@ -449,11 +471,14 @@ fn a_plan_approved_while_the_robot_is_away_goes_out_when_it_returns() {
     let sent: Value = serde_json::from_str(&crate::succeeded(run(&again))).unwrap();
     assert_eq!(sent["key"], stdout["key"], "the same idempotency key");
     assert_eq!(get(&sim.url, "/v1/health")["plans"], 1, "sent once");
-    assert!(
-        std::fs::read_dir(&outbox)
-            .unwrap()
-            .all(|e| !e.unwrap().path().is_file())
-    );
+    let left: Vec<String> = std::fs::read_dir(&outbox)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    assert_eq!(left.len(), 1, "only the plan for the other robot waits");
+    assert!(left[0].contains("127.0.0.1:9"), "{}", left[0]);
 }
 
 #[test]

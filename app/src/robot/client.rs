@@ -151,6 +151,8 @@ pub fn abort(link: &Link, id: &str) -> Result<Answer, LinkError> {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Pending {
     pub key: String,
+    /// The robot it is for: a flush sends only the plans for the robot it talks to.
+    pub to: String,
     /// The envelope exactly as approved; retries send these bytes.
     pub envelope: Value,
     pub queued_at: String,
@@ -193,14 +195,17 @@ pub fn key_for(envelope: &cairn_core::robot::envelope::Envelope) -> String {
 /// returns the key. A waiting one is kept as it is: its bytes are what the robot may have seen.
 pub fn enqueue(
     outbox: &Path,
+    link: &Link,
     envelope: &cairn_core::robot::envelope::Envelope,
 ) -> std::io::Result<String> {
     std::fs::create_dir_all(outbox)?;
     let key = key_for(envelope);
-    let path = outbox.join(format!("{key}.json"));
+    let file = cairn_core::robot::envelope::sha256(format!("{}\n{key}", link.url).as_bytes());
+    let path = outbox.join(format!("{}.json", &file[..32]));
     if !path.exists() {
         let pending = Pending {
             key: key.clone(),
+            to: link.url.clone(),
             envelope: serde_json::to_value(envelope).expect("envelope to JSON"),
             queued_at: chrono::Utc::now().to_rfc3339(),
         };
@@ -237,10 +242,14 @@ pub fn pending(outbox: &Path) -> std::io::Result<Vec<(PathBuf, Pending)>> {
     Ok(all)
 }
 
-/// Sends every waiting plan; each leaves the outbox once the robot has answered for it.
+/// Sends every plan waiting for this link's robot; each leaves the outbox once the robot has
+/// answered for it.
 pub fn flush(outbox: &Path, link: &Link) -> std::io::Result<Vec<Delivery>> {
     let mut out = Vec::new();
-    for (path, p) in pending(outbox)? {
+    for (path, p) in pending(outbox)?
+        .into_iter()
+        .filter(|(_, p)| p.to == link.url)
+    {
         let bytes = serde_json::to_vec(&p.envelope).expect("envelope to JSON");
         match submit(link, &p.key, &bytes) {
             Ok(a) => {

@@ -117,7 +117,7 @@ pub fn send(wb: &mut Workbench, ctx: &egui::Context, approved: &Path) {
     wb.robot.status = None;
     wb.spawn("sending the plan to the robot", ctx, move || {
         let result = (|| {
-            let key = client::enqueue(&outbox, &envelope)
+            let key = client::enqueue(&outbox, &link, &envelope)
                 .map_err(|e| format!("cannot write to the outbox {}: {e}", outbox.display()))?;
             let deliveries = client::flush(&outbox, &link)
                 .map_err(|e| format!("cannot read the outbox {}: {e}", outbox.display()))?;
