@@ -147,13 +147,13 @@ pub fn abort(link: &Link, id: &str) -> Result<Answer, LinkError> {
 // ---------------------------------------------------------------------------------------------
 // The outbox.
 
-/// One approved plan waiting to be sent: `OUTBOX/KEY.json`.
+/// One approved plan waiting to be sent, in `OUTBOX/`, one file per robot and key.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Pending {
     pub key: String,
     /// The robot it is for: a flush sends only the plans for the robot it talks to.
     pub to: String,
-    /// The envelope exactly as approved; retries send these bytes.
+    /// The envelope as approved; every retry sends this same document.
     pub envelope: Value,
     pub queued_at: String,
 }
@@ -246,10 +246,19 @@ pub fn pending(outbox: &Path) -> std::io::Result<Vec<(PathBuf, Pending)>> {
 /// answered for it.
 pub fn flush(outbox: &Path, link: &Link) -> std::io::Result<Vec<Delivery>> {
     let mut out = Vec::new();
+    // Once the robot is unreachable, the rest wait without each paying for every retry.
+    let mut unreachable: Option<String> = None;
     for (path, p) in pending(outbox)?
         .into_iter()
         .filter(|(_, p)| p.to == link.url)
     {
+        if let Some(error) = &unreachable {
+            out.push(Delivery::Waiting {
+                key: p.key,
+                error: error.clone(),
+            });
+            continue;
+        }
         let bytes = serde_json::to_vec(&p.envelope).expect("envelope to JSON");
         match submit(link, &p.key, &bytes) {
             Ok(a) => {
@@ -282,10 +291,13 @@ pub fn flush(outbox: &Path, link: &Link) -> std::io::Result<Vec<Delivery>> {
                     error: e.to_string(),
                 });
             }
-            Err(e) => out.push(Delivery::Waiting {
-                key: p.key,
-                error: e.to_string(),
-            }),
+            Err(e) => {
+                unreachable = Some(e.to_string());
+                out.push(Delivery::Waiting {
+                    key: p.key,
+                    error: e.to_string(),
+                });
+            }
         }
     }
     Ok(out)
