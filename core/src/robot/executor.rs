@@ -304,8 +304,8 @@ impl Executor {
             .expect("can spawn the executor thread")
     }
 
-    /// Stops the executor thread after its current step; the running plan stays `running` on
-    /// disk and is reported interrupted on the next start.
+    /// Stops the executor thread after its current step (recorded); the running plan stays
+    /// `running` on disk and is reported interrupted on the next start.
     pub fn shutdown(&self) {
         self.shared.lock().shutdown = true;
         self.shared.wake.notify_all();
@@ -457,10 +457,6 @@ impl Executor {
     /// Updates a plan's record in memory and on disk.
     fn update(&self, id: &str, change: impl FnOnce(&mut PlanRecord)) -> Option<PlanRecord> {
         let mut state = self.shared.lock();
-        if state.shutdown {
-            // Stopped as if the process had died: the next start sees the last record written.
-            return None;
-        }
         let record = state.plans.get_mut(id)?;
         change(record);
         record.updated_at = now();
@@ -787,7 +783,7 @@ mod tests {
     fn a_restart_reports_the_running_plan_interrupted_and_runs_the_queued_one() {
         let dir = tempfile::tempdir().unwrap();
         let first = cell(dir.path(), 1.0);
-        first.start();
+        let worker = first.start();
         let Submitted::Created(running) = first.submit("a", &envelope(&TOP_DOWN)).unwrap() else {
             panic!()
         };
@@ -798,8 +794,10 @@ mod tests {
         while first.get(&running.id).unwrap().status != PlanStatus::Running {
             std::thread::sleep(Duration::from_millis(5));
         }
-        // A crash: the first executor is gone without a word (its thread stops at shutdown).
+        // The first executor stops after the step in progress, leaving the plan running on
+        // disk, as a crash would (a killed process is tested end to end).
         first.shutdown();
+        worker.join().unwrap();
         let second = cell(dir.path(), 0.0);
         let r = second.get(&running.id).unwrap();
         assert_eq!(r.status, PlanStatus::Interrupted);
