@@ -162,7 +162,11 @@ pub fn ui(wb: &mut Workbench, ctx: &egui::Context) {
         if let Some(p) = wb.approve.written.clone() {
             ui.label(format!("Approved plan written to {}", p.display()));
             super::robot::settings_ui(wb, ui);
-            if ui.button("Send to robot").clicked() {
+            let sending = wb.robot.busy();
+            if ui
+                .add_enabled(!sending, egui::Button::new("Send to robot"))
+                .clicked()
+            {
                 super::robot::send(wb, ui.ctx(), &p);
             }
             if let Some(r) = wb.robot.summary() {

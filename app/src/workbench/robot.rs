@@ -57,6 +57,11 @@ fn is_final(status: &str) -> bool {
 }
 
 impl RobotLink {
+    /// A send or a status request is in flight.
+    pub fn busy(&self) -> bool {
+        self.in_flight
+    }
+
     /// One line for the status bar.
     pub fn summary(&self) -> Option<String> {
         if let Some(e) = &self.error {
