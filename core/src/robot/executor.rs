@@ -183,6 +183,22 @@ struct State {
     shutdown: bool,
 }
 
+impl State {
+    /// What a submission under `key` maps to when the key is already taken: the plan it made
+    /// (same envelope), or a refusal (another envelope).
+    fn earlier(&self, key: &str, envelope_sha256: &str) -> Option<Result<Submitted, SubmitError>> {
+        let id = self.by_key.get(key)?;
+        let existing = &self.plans[id];
+        Some(if existing.envelope_sha256 == envelope_sha256 {
+            Ok(Submitted::Replayed(existing.clone()))
+        } else {
+            Err(SubmitError::KeyReused {
+                existing_id: id.clone(),
+            })
+        })
+    }
+}
+
 struct Shared {
     state: Mutex<State>,
     wake: Condvar,
@@ -317,31 +333,14 @@ impl Executor {
         let envelope_sha256 = sha256(
             canonical_json(&serde_json::to_value(&envelope).expect("envelope to JSON")).as_bytes(),
         );
-        {
-            let state = self.shared.lock();
-            if let Some(id) = state.by_key.get(key) {
-                let existing = &state.plans[id];
-                return if existing.envelope_sha256 == envelope_sha256 {
-                    Ok(Submitted::Replayed(existing.clone()))
-                } else {
-                    Err(SubmitError::KeyReused {
-                        existing_id: id.clone(),
-                    })
-                };
-            }
+        if let Some(earlier) = self.shared.lock().earlier(key, &envelope_sha256) {
+            return earlier;
         }
         let (plan, _) = self.check(&envelope)?;
         let mut state = self.shared.lock();
         // Another request with the key may have won while the plan was checked.
-        if let Some(id) = state.by_key.get(key) {
-            let existing = &state.plans[id];
-            return if existing.envelope_sha256 == envelope_sha256 {
-                Ok(Submitted::Replayed(existing.clone()))
-            } else {
-                Err(SubmitError::KeyReused {
-                    existing_id: id.clone(),
-                })
-            };
+        if let Some(earlier) = state.earlier(key, &envelope_sha256) {
+            return earlier;
         }
         let t = now();
         let record = PlanRecord {
