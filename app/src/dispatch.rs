@@ -266,11 +266,7 @@ pub fn send(args: &SendArgs) -> Result<()> {
         .with_context(|| format!("cannot write to the outbox {}", outbox.display()))?;
     let deliveries = client::flush(&outbox, &link)
         .with_context(|| format!("cannot read the outbox {}", outbox.display()))?;
-    let mine = deliveries.iter().find(|d| match d {
-        Delivery::Sent { key: k, .. }
-        | Delivery::Refused { key: k, .. }
-        | Delivery::Waiting { key: k, .. } => *k == key,
-    });
+    let mine = deliveries.iter().find(|d| d.key() == key);
     for d in &deliveries {
         match d {
             Delivery::Sent { key: k, id, status } if *k != key => {
@@ -355,8 +351,8 @@ pub fn abort(args: &StatusArgs) -> Result<()> {
 /// 1,000 submissions from 8 clients against a robot-sim of its own on loopback: throughput,
 /// latency percentiles, and the check that none was lost or duplicated.
 pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
-    let scene = cairn_core::scene::format::load(&args.scene)?;
-    let Some(first) = scene.objects.first() else {
+    let known = known_scenes(std::slice::from_ref(&args.scene))?;
+    let Some(first) = known.first().and_then(|k| k.scene.objects.first()) else {
         bail!("{}: the scene has no objects", args.scene.display());
     };
     let plan = cairn_core::plan::Plan {
@@ -371,14 +367,14 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
     };
     let identity = SceneIdentity {
         name: plan.scene.clone(),
-        sha256: scene_sha256(&args.scene)?,
+        sha256: known[0].sha256.clone(),
     };
     let state = tempfile::tempdir()?;
     // The executor runs at a real arm's pace: the benchmark measures the API, and the plans
     // wait their turn as they would at a cell.
     let executor = Executor::open(
         state.path(),
-        known_scenes(std::slice::from_ref(&args.scene))?,
+        known,
         Timing::default(),
         SimulateOptions::default(),
     )?;
@@ -396,47 +392,26 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
     let link = Link::new(&format!("http://{addr}"), &token);
     let bar = crate::progress::bar(args.submissions as u64, "submissions");
     let started = Instant::now();
-    let per_client = args.submissions.div_ceil(args.clients.max(1));
-    let results: Vec<Result<Vec<(Duration, String)>, LinkError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..args.clients.max(1))
-            .map(|c| {
-                let (link, bar, plan, identity) = (&link, &bar, &plan, &identity);
-                s.spawn(move || {
-                    let mut out = Vec::new();
-                    for i in (c * per_client)..((c + 1) * per_client).min(args.submissions) {
-                        let envelope = Envelope::new(
-                            plan,
-                            identity.clone(),
-                            &format!("bench {i}"),
-                            &chrono::Utc::now().to_rfc3339(),
-                        );
-                        let t = Instant::now();
-                        let a = client::submit(
-                            link,
-                            &format!("bench-{i}"),
-                            envelope.to_json().as_bytes(),
-                        )?;
-                        out.push((t.elapsed(), a.body["id"].as_str().unwrap_or("").to_string()));
-                        bar.inc(1);
-                    }
-                    Ok(out)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("a client thread"))
-            .collect()
+    let submitted = across_clients(args.clients, args.submissions, |i| {
+        let envelope = Envelope::new(
+            &plan,
+            identity.clone(),
+            &format!("bench {i}"),
+            &chrono::Utc::now().to_rfc3339(),
+        );
+        let t = Instant::now();
+        let answer = client::submit(&link, &format!("bench-{i}"), envelope.to_json().as_bytes());
+        bar.inc(1);
+        answer.map(|a| (t.elapsed(), a.body["id"].as_str().unwrap_or("").to_string()))
     });
     let wall = started.elapsed();
     bar.finish_and_clear();
     let mut latencies = Vec::new();
     let mut ids = std::collections::BTreeSet::new();
-    for r in results {
-        for (t, id) in r? {
-            latencies.push(t);
-            ids.insert(id);
-        }
+    for r in submitted {
+        let (t, id) = r?;
+        latencies.push(t);
+        ids.insert(id);
     }
     // Every submission again, under its key: each must map to the plan it made.
     let replayed = (0..args.submissions.min(100))
@@ -454,44 +429,24 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
         })
         .count();
     // The peer in the same run: as many status reads (no disk write) from as many clients.
-    let id_list: Vec<String> = ids.iter().cloned().collect();
+    let id_list: Vec<&String> = ids.iter().collect();
     let read_start = Instant::now();
-    let reads: Vec<Duration> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..args.clients.max(1))
-            .map(|c| {
-                let (link, id_list) = (&link, &id_list);
-                s.spawn(move || {
-                    let mut out = Vec::new();
-                    for id in id_list.iter().skip(c * per_client).take(per_client) {
-                        let t = Instant::now();
-                        if client::status(link, id).is_ok() {
-                            out.push(t.elapsed());
-                        }
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("a client thread"))
-            .collect()
-    });
+    let mut reads: Vec<Duration> = across_clients(args.clients, id_list.len(), |i| {
+        let t = Instant::now();
+        client::status(&link, id_list[i]).map(|_| t.elapsed())
+    })
+    .into_iter()
+    .filter_map(Result::ok)
+    .collect();
     let read_wall = read_start.elapsed();
-    let mut reads = reads;
     reads.sort();
-    let read_p50 = reads
-        .get(reads.len() / 2)
-        .map_or(0.0, |d| d.as_secs_f64() * 1000.0);
+    let read_p50 = percentile_ms(&reads, 0.5);
     let recorded = executor.list().len();
     let _ = stop_tx.send(());
     runtime.block_on(serving)??;
     executor.shutdown();
     latencies.sort();
-    let pct = |p: f64| {
-        let i = ((latencies.len() as f64 - 1.0) * p).round() as usize;
-        latencies.get(i).map_or(0.0, |d| d.as_secs_f64() * 1000.0)
-    };
+    let pct = |p: f64| percentile_ms(&latencies, p);
     let lost = args.submissions.saturating_sub(recorded);
     let duplicated = recorded.saturating_sub(ids.len()) + latencies.len().saturating_sub(ids.len());
     let report = json!({
@@ -542,4 +497,36 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
         bail!("{lost} submissions lost, {duplicated} duplicated");
     }
     Ok(())
+}
+
+/// Runs `work(0..count)` split over `clients` threads, each taking a contiguous share; the
+/// results come back in index order.
+fn across_clients<T: Send>(
+    clients: usize,
+    count: usize,
+    work: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
+    let share = count.div_ceil(clients.max(1));
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..clients.max(1))
+            .map(|c| {
+                let work = &work;
+                s.spawn(move || {
+                    ((c * share)..((c + 1) * share).min(count))
+                        .map(work)
+                        .collect::<Vec<T>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a client thread"))
+            .collect()
+    })
+}
+
+/// The `p`-quantile of sorted durations, in milliseconds (0 when there are none).
+fn percentile_ms(sorted: &[Duration], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted.get(i).map_or(0.0, |d| d.as_secs_f64() * 1000.0)
 }

@@ -173,6 +173,17 @@ pub enum Delivery {
     Waiting { key: String, error: String },
 }
 
+impl Delivery {
+    /// The idempotency key of the plan it is about.
+    pub fn key(&self) -> &str {
+        match self {
+            Delivery::Sent { key, .. }
+            | Delivery::Refused { key, .. }
+            | Delivery::Waiting { key, .. } => key,
+        }
+    }
+}
+
 /// The default outbox: `$XDG_STATE_HOME/cairn/outbox`, else `~/.local/state/cairn/outbox`.
 pub fn default_outbox() -> PathBuf {
     if let Some(state) = std::env::var_os("XDG_STATE_HOME").filter(|s| !s.is_empty()) {

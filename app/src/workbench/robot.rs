@@ -126,31 +126,30 @@ pub fn send(wb: &mut Workbench, ctx: &egui::Context, approved: &Path) {
                 .map_err(|e| format!("cannot write to the outbox {}: {e}", outbox.display()))?;
             let deliveries = client::flush(&outbox, &link)
                 .map_err(|e| format!("cannot read the outbox {}: {e}", outbox.display()))?;
-            let mine = deliveries.into_iter().find(|d| match d {
-                Delivery::Sent { key: k, .. }
-                | Delivery::Refused { key: k, .. }
-                | Delivery::Waiting { key: k, .. } => *k == key,
-            });
-            match mine {
-                Some(Delivery::Sent { id, status, key }) => Ok(Sent {
-                    id: Some(id),
-                    key,
-                    status,
-                    note: None,
-                }),
-                Some(Delivery::Refused { error, .. }) => Err(error),
-                Some(Delivery::Waiting { error, key }) => Ok(Sent {
-                    id: None,
-                    key,
-                    status: "queued".into(),
-                    note: Some(error),
-                }),
-                None => Err("the plan vanished from the outbox".into()),
-            }
+            outcome(deliveries, &key).unwrap_or(Err("the plan vanished from the outbox".into()))
         })();
         Output::Robot(RobotOutput::Sent(result))
     });
     wb.robot.in_flight = true;
+}
+
+/// What a flush of the outbox did with the plan under `key`, if it was there.
+fn outcome(deliveries: Vec<Delivery>, key: &str) -> Option<Result<Sent, String>> {
+    Some(match deliveries.into_iter().find(|d| d.key() == key)? {
+        Delivery::Sent { id, status, key } => Ok(Sent {
+            id: Some(id),
+            key,
+            status,
+            note: None,
+        }),
+        Delivery::Refused { error, .. } => Err(error),
+        Delivery::Waiting { error, key } => Ok(Sent {
+            id: None,
+            key,
+            status: "queued".into(),
+            note: Some(error),
+        }),
+    })
 }
 
 /// Takes a robot job's result.
@@ -209,24 +208,7 @@ pub fn poll(wb: &mut Workbench, ctx: &egui::Context) {
             wb.spawn("retrying the outbox", ctx, move || {
                 let result = client::flush(&outbox, &link)
                     .map_err(|e| e.to_string())
-                    .and_then(|d| {
-                        d.into_iter()
-                            .find_map(|d| match d {
-                                Delivery::Sent { id, status, key } if key == sent.key => {
-                                    Some(Ok(Sent {
-                                        id: Some(id),
-                                        key,
-                                        status,
-                                        note: None,
-                                    }))
-                                }
-                                Delivery::Refused { key, error } if key == sent.key => {
-                                    Some(Err(error))
-                                }
-                                _ => None,
-                            })
-                            .unwrap_or(Ok(sent))
-                    });
+                    .and_then(|d| outcome(d, &sent.key).unwrap_or(Ok(sent)));
                 Output::Robot(RobotOutput::Sent(result))
             });
         }
