@@ -3,6 +3,7 @@
 //! only place that turns core errors into exit codes and one-line messages.
 
 mod dispatch;
+mod import;
 mod inspect;
 mod plan;
 mod progress;
@@ -48,6 +49,12 @@ enum Command {
     Build(scenes::BuildArgs),
     /// Generate a random scene in one of the papers' arrangements.
     Generate(scenes::GenerateArgs),
+    /// Import a recorded frame (depth image or MCAP recording): segment the objects, write a
+    /// scene folder.
+    Import(import::ImportArgs),
+    /// Score segmentation on generated scenes with sensor noise: mask IoU, object counts, box
+    /// errors, arrangement classes.
+    EvalSegmentation(import::EvalSegmentationArgs),
     /// Infer support relations and a safe extraction order with a collapse predictor.
     Support(support::SupportArgs),
     /// Precision and recall of a predictor's relations against scenes' ground truth.
@@ -89,6 +96,9 @@ enum BenchCommand {
     Planners(plan::BenchPlannersArgs),
     /// The robot API under load: submissions from concurrent clients on loopback.
     Robot(dispatch::BenchRobotArgs),
+    /// Importing a frame, and the point-cloud stages on its cloud (voxel grid, RANSAC,
+    /// clustering).
+    Import(import::BenchImportArgs),
 }
 
 fn main() -> ExitCode {
@@ -128,6 +138,9 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Open { scene, plan } => cairn_app::workbench::run(Some(scene), plan),
         Command::Build(args) => scenes::build(&args),
         Command::Generate(args) => scenes::generate(&args),
+        Command::Import(args) => import::import(&args),
+        Command::EvalSegmentation(args) => import::eval_segmentation(&args),
+        Command::Bench(BenchCommand::Import(args)) => import::bench_import(&args),
         Command::Inspect { scene, json } => inspect::run(&scene, json),
         Command::Support(args) => support::support(&args),
         Command::Eval(args) => support::eval(&args),

@@ -7,6 +7,7 @@
 pub mod collapse;
 pub mod grasp;
 pub mod io;
+pub mod perception;
 pub mod plan;
 pub mod render;
 pub mod robot;

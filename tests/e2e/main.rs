@@ -1,5 +1,6 @@
 //! End-to-end tests: run the built `cairn` binary as a user or CI script would.
 
+mod import;
 mod plan;
 mod record;
 mod robot;

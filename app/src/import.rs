@@ -1,0 +1,595 @@
+//! `cairn import`, `cairn eval-segmentation` and `cairn bench import`: recorded frames in,
+//! scene folders out, and how well and how fast that goes.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use cairn_core::perception::bag::{self, BagSelection};
+use cairn_core::perception::cloud::{self, Bounds};
+use cairn_core::perception::cluster::euclidean_clusters;
+use cairn_core::perception::depth::{self, CameraFile, DepthScale};
+use cairn_core::perception::evaluate::score_scene;
+use cairn_core::perception::plane::{RansacParams, ransac_plane};
+use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
+use cairn_core::plan::replenish::ArrangementClass;
+use cairn_core::render::NoiseModel;
+use cairn_core::scene::{self, Camera, Shelf};
+use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
+use clap::Args;
+use nalgebra::Point3;
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::progress;
+
+#[derive(Args)]
+pub struct FrameArgs {
+    /// A depth image (16-bit PNG, 8-bit grey PNG/JPEG, 32-bit float TIFF) or an MCAP recording.
+    file: PathBuf,
+    /// Camera intrinsics JSON (see docs/import.md); without it the default set-up's field of
+    /// view is assumed, with a warning. With a recording it gives the pose and the shelf.
+    #[arg(long)]
+    intrinsics: Option<PathBuf>,
+    /// Millimetres per unit of a 16-bit depth image.
+    #[arg(long, default_value_t = 1.0)]
+    scale: f64,
+    /// 8-bit depth: the distance (mm) that 255 stands for.
+    #[arg(long)]
+    near: Option<f64>,
+    /// 8-bit depth: the distance (mm) that 1 stands for.
+    #[arg(long)]
+    far: Option<f64>,
+    /// 8-bit depth: 255 is far and 1 near.
+    #[arg(long)]
+    invert: bool,
+    /// A colour image to go with a depth image: registered to it, or moved into its frame with
+    /// the extrinsics of the intrinsics JSON's `colour` entry.
+    #[arg(long)]
+    colour: Option<PathBuf>,
+    /// MCAP: the depth topic (found automatically when there is one 16UC1/32FC1 image topic).
+    #[arg(long)]
+    topic: Option<String>,
+    /// MCAP: the colour topic (found automatically when there is one rgb8/bgr8 image topic).
+    #[arg(long)]
+    colour_topic: Option<String>,
+    /// MCAP: the index of the depth message to import.
+    #[arg(long, conflicts_with = "time")]
+    frame: Option<usize>,
+    /// MCAP: import the depth message logged nearest this time (ns).
+    #[arg(long)]
+    time: Option<u64>,
+    /// How objects are found: region-growing (paper 000 IV-B) or euclidean (paper 003).
+    #[arg(long, default_value = "region-growing")]
+    method: Method,
+}
+
+#[derive(Args)]
+pub struct ImportArgs {
+    #[command(flatten)]
+    frame: FrameArgs,
+    /// Scene folder to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print one JSON document describing what was found.
+    #[arg(long)]
+    json: bool,
+}
+
+fn is_mcap(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+}
+
+/// Reads the frame a command line names, with the warnings worth telling the user.
+pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
+    let mut warnings = Vec::new();
+    let setup = args
+        .intrinsics
+        .as_deref()
+        .map(CameraFile::load)
+        .transpose()?
+        .map(|f| (f.setup(), f));
+    let mut source = BTreeMap::new();
+    source.insert("source".to_string(), json!(args.file.display().to_string()));
+    if is_mcap(&args.file) {
+        let selection = BagSelection {
+            depth_topic: args.topic.clone(),
+            colour_topic: args.colour_topic.clone(),
+            frame: args.frame,
+            time_ns: args.time,
+        };
+        let found = bag::read_frame(&args.file, &selection)?;
+        let mut camera = found.camera;
+        let mut shelf = Shelf::default();
+        if let Some((setup, _)) = &setup {
+            // The recording's intrinsics win; the JSON places the camera and sizes the shelf.
+            camera.pose = setup.camera.pose;
+            shelf = setup.shelf;
+        }
+        if !found.intrinsics_found {
+            match &setup {
+                Some((s, _)) if (s.camera.width, s.camera.height) == (camera.width, camera.height) => {
+                    camera.intrinsics = s.camera.intrinsics;
+                }
+                _ => warnings.push(format!(
+                    "{}: no sensor_msgs/msg/CameraInfo beside {}; assuming the default field of view",
+                    args.file.display(),
+                    found.depth_topic
+                )),
+            }
+        }
+        source.insert("depth_topic".into(), json!(found.depth_topic));
+        source.insert("frame".into(), json!(found.frame_index));
+        source.insert("log_time_ns".into(), json!(found.log_time_ns));
+        if let Some(t) = &found.colour_topic {
+            source.insert("colour_topic".into(), json!(t));
+        }
+        if let Some(t) = &found.info_topic {
+            source.insert("camera_info_topic".into(), json!(t));
+        }
+        let frame = Frame {
+            depth: found.depth,
+            camera,
+            shelf,
+            rgb: found.colour.filter(|c| {
+                let same = c.width() == camera.width && c.height() == camera.height;
+                if !same {
+                    warnings.push(format!(
+                        "{}: the colour image is {} x {}, the depth {} x {}; colour left out",
+                        args.file.display(),
+                        c.width(),
+                        c.height(),
+                        camera.width,
+                        camera.height
+                    ));
+                }
+                same
+            }),
+            source,
+        };
+        return Ok((frame, warnings));
+    }
+    if args.topic.is_some() || args.frame.is_some() || args.time.is_some() {
+        bail!(
+            "{}: --topic, --frame and --time apply to MCAP recordings only",
+            args.file.display()
+        );
+    }
+    let scale = DepthScale {
+        mm_per_unit: args.scale,
+        near_mm: args.near,
+        far_mm: args.far,
+        invert: args.invert,
+    };
+    let depth = depth::read_depth(&args.file, &scale)?;
+    let (camera, shelf, colour_camera) = match &setup {
+        Some((s, file)) => {
+            if (file.width, file.height) != depth.dimensions() {
+                bail!(
+                    "{}: width: the intrinsics are for {} x {} images, {} is {} x {}",
+                    args.intrinsics.as_ref().expect("loaded").display(),
+                    file.width,
+                    file.height,
+                    args.file.display(),
+                    depth.width(),
+                    depth.height()
+                );
+            }
+            (s.camera, s.shelf, s.colour)
+        }
+        None => {
+            warnings.push(format!(
+                "{}: no --intrinsics; assuming the default camera set-up and field of view",
+                args.file.display()
+            ));
+            let shelf = Shelf::default();
+            (
+                Camera::default_for(&shelf, depth.width(), depth.height()),
+                shelf,
+                None,
+            )
+        }
+    };
+    let rgb = match &args.colour {
+        None => None,
+        Some(path) => {
+            let colour = depth::read_colour(path)?;
+            match colour_camera {
+                Some(cc) => Some(depth::register_colour(&depth, &camera, &colour, &cc)),
+                None if colour.dimensions() == depth.dimensions() => Some(colour),
+                None => bail!(
+                    "{}: size: the colour image is {} x {} and the depth {} x {}; give the colour \
+                     camera in the intrinsics JSON to register it",
+                    path.display(),
+                    colour.width(),
+                    colour.height(),
+                    depth.width(),
+                    depth.height()
+                ),
+            }
+        }
+    };
+    Ok((
+        Frame {
+            depth,
+            camera,
+            shelf,
+            rgb,
+            source,
+        },
+        warnings,
+    ))
+}
+
+fn params_for(method: Method) -> SegmentParams {
+    SegmentParams {
+        method,
+        ..SegmentParams::default()
+    }
+}
+
+pub fn import(args: &ImportArgs) -> Result<()> {
+    let started = Instant::now();
+    let (frame, warnings) = read_frame(&args.frame)?;
+    for w in &warnings {
+        tracing::warn!("{w}");
+        if !args.json {
+            eprintln!("warning: {w}");
+        }
+    }
+    let (scene, seg) = scene_from_frame(frame, &params_for(args.frame.method));
+    if scene.objects.is_empty() {
+        tracing::warn!("no objects found in {}", args.frame.file.display());
+    }
+    scene::save(&scene, &args.out)
+        .with_context(|| format!("cannot write the scene to {}", args.out.display()))?;
+    let elapsed = started.elapsed();
+    if args.json {
+        let doc = json!({
+            "scene": args.out.display().to_string(),
+            "width": scene.depth.width(),
+            "height": scene.depth.height(),
+            "method": args.frame.method.name(),
+            "objects": scene.objects.iter().map(|o| json!({
+                "id": o.id,
+                "bbox": [o.bbox.x, o.bbox.y, o.bbox.width, o.bbox.height],
+                "class": o.box3d.map(|b| cairn_core::plan::replenish::classify(&b).name()),
+            })).collect::<Vec<_>>(),
+            "shelf_planes": seg.planes.iter().map(|p| p.name).collect::<Vec<_>>(),
+            "warnings": warnings,
+            "ms": elapsed.as_secs_f64() * 1000.0,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{}: {} objects ({} ms)",
+            args.out.display(),
+            scene.objects.len(),
+            elapsed.as_millis()
+        );
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct EvalSegmentationArgs {
+    /// Generated scenes to score.
+    #[arg(long, default_value_t = 100)]
+    scenes: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, default_value = "region-growing")]
+    method: Method,
+    /// Print one JSON document.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The generated scene `k` of an evaluation: arrangements in the papers' proportions
+/// (shelved : stacked : random = 1 : 1 : 3), every fourth one disorganized, 3 to 8 objects,
+/// rendered with the Kinect-class noise model.
+fn evaluation_scene(seed: u64, k: usize) -> Result<scene::Scene> {
+    let arrangement = match k % 5 {
+        0 => Arrangement::Shelved,
+        1 => Arrangement::Stacked,
+        _ => Arrangement::Random,
+    };
+    let scene_seed = seed.wrapping_mul(1_000_003).wrapping_add(k as u64);
+    let opts = GenerateOptions {
+        arrangement,
+        objects: 3 + (k * 7 + seed as usize) % 6,
+        seed: scene_seed,
+        disorganized: arrangement != Arrangement::Random && k % 4 == 3,
+        build: BuildOptions {
+            noise: Some(NoiseModel::kinect(scene_seed)),
+            ..BuildOptions::default()
+        },
+    };
+    Ok(synth::generate(&opts)?)
+}
+
+pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
+    if args.scenes == 0 {
+        bail!("--scenes must be at least 1");
+    }
+    let params = params_for(args.method);
+    let bar = progress::bar(args.scenes as u64, "scenes");
+    let results: Vec<_> = (0..args.scenes)
+        .into_par_iter()
+        .map(|k| {
+            let scene = evaluation_scene(args.seed, k);
+            bar.inc(1);
+            scene.map(|s| {
+                let arrangement = s
+                    .metadata
+                    .get("arrangement")
+                    .and_then(|v| v.as_str())
+                    .unwrap_or("")
+                    .to_string();
+                (arrangement, score_scene(&s, &params))
+            })
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut per_arrangement: BTreeMap<String, (usize, f64, usize)> = BTreeMap::new();
+    let (mut iou_sum, mut right, mut objects) = (0.0, 0, 0);
+    let mut centre = Vec::new();
+    let mut angle = Vec::new();
+    let mut classes: BTreeMap<(&'static str, &'static str), usize> = BTreeMap::new();
+    let mut worst: Vec<(f64, usize, usize, usize)> = Vec::new();
+    for (k, r) in results.into_iter().enumerate() {
+        let (arrangement, s) = r?;
+        let iou = s.masks.mean_iou();
+        iou_sum += iou;
+        right += usize::from(s.masks.count_right());
+        objects += s.masks.matches.len();
+        let e = per_arrangement.entry(arrangement).or_default();
+        e.0 += 1;
+        e.1 += iou;
+        e.2 += usize::from(s.masks.count_right());
+        worst.push((iou, k, s.masks.matches.len(), s.masks.predicted));
+        for b in &s.boxes {
+            centre.push(b.centre_error * 1000.0);
+            angle.push(b.angle_error.to_degrees());
+            *classes
+                .entry((b.true_class.name(), b.found_class.name()))
+                .or_default() += 1;
+        }
+    }
+    worst.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = args.scenes as f64;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() { 0.0 } else { v[v.len() / 2] }
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let class_total: usize = classes.values().sum();
+    let class_right: usize = classes
+        .iter()
+        .filter(|((t, f), _)| t == f)
+        .map(|(_, n)| n)
+        .sum();
+    let all_classes = [
+        ArrangementClass::Stacked,
+        ArrangementClass::Shelved,
+        ArrangementClass::DisorganizedLeft,
+        ArrangementClass::DisorganizedRight,
+    ];
+    let doc = json!({
+        "scenes": args.scenes,
+        "objects": objects,
+        "method": args.method.name(),
+        "mean_iou": iou_sum / n,
+        "count_accuracy": right as f64 / n,
+        "by_arrangement": per_arrangement.iter().map(|(a, (k, iou, r))| json!({
+            "arrangement": a, "scenes": k, "mean_iou": iou / *k as f64,
+            "count_accuracy": *r as f64 / *k as f64,
+        })).collect::<Vec<_>>(),
+        "box_centre_error_mm": {"mean": mean(&centre), "median": median(&mut centre.clone())},
+        "box_angle_error_deg": {"mean": mean(&angle), "median": median(&mut angle.clone())},
+        "arrangement_accuracy": class_right as f64 / class_total.max(1) as f64,
+        "arrangement_confusion": all_classes.iter().map(|t| json!({
+            "true": t.name(),
+            "found": all_classes.iter().map(|f| (f.name(), classes.get(&(t.name(), f.name())).copied().unwrap_or(0))).collect::<BTreeMap<_, _>>(),
+        })).collect::<Vec<_>>(),
+        "worst": worst.iter().take(5).map(|(iou, k, t, p)| json!({
+            "scene": k, "mean_iou": iou, "objects": t, "found": p,
+        })).collect::<Vec<_>>(),
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "{} scenes, {} objects ({}): mean mask IoU {:.3}, right count in {:.1} % of scenes; \
+             box centre error median {:.1} mm, angle error median {:.1} deg; arrangement \
+             classes right for {:.1} % of objects",
+            args.scenes,
+            objects,
+            args.method.name(),
+            iou_sum / n,
+            100.0 * right as f64 / n,
+            median(&mut centre),
+            median(&mut angle),
+            100.0 * class_right as f64 / class_total.max(1) as f64
+        );
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct BenchImportArgs {
+    /// A depth image or scene folder to import (default: a generated 640 x 480 scene).
+    #[arg(long)]
+    input: Option<PathBuf>,
+    /// Repetitions of each measurement; the median is reported.
+    #[arg(long, default_value_t = 20)]
+    runs: usize,
+    /// Write the pass-through cloud (N x 3 float32, metres) as .npy here, for peers such as
+    /// Open3D to run on the same points.
+    #[arg(long)]
+    export_cloud: Option<PathBuf>,
+    /// Write the voxel cloud of the objects (what clustering sees) as .npy here.
+    #[arg(long)]
+    export_objects: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut times: Vec<f64> = (0..runs.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1000.0
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+/// Writes points as a NumPy .npy file (float32, shape N x 3), atomically.
+fn write_npy(path: &Path, points: &[Point3<f32>]) -> Result<()> {
+    let header = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, 3), }}",
+        points.len()
+    );
+    // Magic, version 1.0, header length; the header is padded so the data starts 64-aligned.
+    let unpadded = 10 + header.len() + 1;
+    let pad = (64 - unpadded % 64) % 64;
+    let mut bytes = Vec::with_capacity(unpadded + pad + points.len() * 12);
+    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+    bytes.extend_from_slice(&((header.len() + pad + 1) as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    bytes.extend(std::iter::repeat_n(b' ', pad));
+    bytes.push(b'\n');
+    for p in points {
+        for v in [p.x, p.y, p.z] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.write_all(&bytes)?;
+    tmp.persist(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let depth_path = match &args.input {
+        Some(p) if p.is_dir() => p.join(scene::format::DEPTH_FILE),
+        Some(p) => p.clone(),
+        None => {
+            let scene = evaluation_scene(7, 2)?;
+            scene::save(&scene, dir.path())?;
+            dir.path().join(scene::format::DEPTH_FILE)
+        }
+    };
+    let frame_args = FrameArgs {
+        file: depth_path.clone(),
+        intrinsics: None,
+        scale: 1.0,
+        near: None,
+        far: None,
+        invert: false,
+        colour: None,
+        topic: None,
+        colour_topic: None,
+        frame: None,
+        time: None,
+        method: Method::RegionGrowing,
+    };
+    let out = dir.path().join("imported");
+    let params = SegmentParams::default();
+    let mut objects = 0;
+    let import_ms = median_ms(args.runs, || {
+        let (frame, _) = read_frame(&frame_args).expect("the input was read once already");
+        let (scene, _) = scene_from_frame(frame, &params);
+        objects = scene.objects.len();
+        scene::save(&scene, &out).expect("a temporary folder is writable");
+    });
+    let (frame, _) = read_frame(&frame_args)?;
+    let segment_ms = median_ms(args.runs, || {
+        let _ = scene_from_frame(frame.clone(), &params);
+    });
+    let euclid = params_for(Method::Euclidean);
+    let euclidean_ms = median_ms(args.runs, || {
+        let _ = scene_from_frame(frame.clone(), &euclid);
+    });
+    // The stages on one cloud, the same one a peer gets through --export-cloud.
+    let shelf = frame.shelf;
+    let m = params.margin;
+    let bounds = Bounds {
+        min: Point3::new(-m, -m, -m),
+        max: Point3::new(
+            shelf.width as f32 + m,
+            shelf.depth as f32 + m,
+            shelf.height as f32 + m,
+        ),
+    };
+    let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &frame.camera), &bounds);
+    let voxel_ms = median_ms(args.runs, || {
+        let _ = cloud::voxel_down_sample(&cloud.points, params.voxel);
+    });
+    let ransac = RansacParams::default();
+    let ransac_ms = median_ms(args.runs, || {
+        let _ = ransac_plane(&cloud.points, &ransac, |_| true);
+    });
+    // Clustering sees the objects' voxels: what is left of the voxel cloud without the shelf.
+    let (scene, _) = scene_from_frame(frame.clone(), &params);
+    let object_points: Vec<Point3<f32>> = cloud
+        .points
+        .iter()
+        .zip(&cloud.pixels)
+        .filter(|(_, px)| scene.masks.as_raw()[**px as usize] != 0)
+        .map(|(p, _)| *p)
+        .collect();
+    let object_voxels = cloud::voxel_down_sample(&object_points, params.voxel).centroids;
+    let cluster_ms = median_ms(args.runs, || {
+        let _ = euclidean_clusters(&object_voxels, params.cluster_tolerance, 1);
+    });
+    if let Some(path) = &args.export_cloud {
+        write_npy(path, &cloud.points)?;
+    }
+    if let Some(path) = &args.export_objects {
+        write_npy(path, &object_voxels)?;
+    }
+    let doc = json!({
+        "input": depth_path.display().to_string(),
+        "width": frame.depth.width(),
+        "height": frame.depth.height(),
+        "objects": objects,
+        "runs": args.runs,
+        "threads": rayon::current_num_threads(),
+        "import_ms": import_ms,
+        "segment_ms": segment_ms,
+        "segment_euclidean_ms": euclidean_ms,
+        "cloud_points": cloud.len(),
+        "voxel": {"size_m": params.voxel, "ms": voxel_ms},
+        "ransac": {"distance_m": ransac.distance, "iterations": ransac.iterations, "ms": ransac_ms},
+        "cluster": {"points": object_voxels.len(), "tolerance_m": params.cluster_tolerance, "ms": cluster_ms},
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        println!(
+            "import of a {} x {} frame: {import_ms:.1} ms (segmentation {segment_ms:.1} ms, \
+             euclidean {euclidean_ms:.1} ms); on {} points: voxel grid {voxel_ms:.2} ms, RANSAC \
+             plane {ransac_ms:.2} ms, clustering {} voxels {cluster_ms:.2} ms",
+            frame.depth.width(),
+            frame.depth.height(),
+            cloud.len(),
+            object_voxels.len()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,758 @@
+//! Frames out of MCAP recordings of ROS 2 camera topics: `sensor_msgs/msg/Image` (16UC1, 32FC1,
+//! rgb8, bgr8) and `sensor_msgs/msg/CameraInfo`, CDR-encoded.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use byteorder::{BigEndian, LittleEndian};
+use nalgebra::Isometry3;
+use serde::Deserialize;
+
+use super::ImportError;
+use super::depth::default_rotation;
+use crate::scene::{Camera, DepthImage, Intrinsics, Problem, RgbImage, Shelf};
+
+pub const IMAGE_SCHEMA: &str = "sensor_msgs/msg/Image";
+pub const CAMERA_INFO_SCHEMA: &str = "sensor_msgs/msg/CameraInfo";
+
+#[derive(Debug, Deserialize)]
+struct Time {
+    #[allow(dead_code)]
+    sec: i32,
+    #[allow(dead_code)]
+    nanosec: u32,
+}
+
+#[derive(Debug, Deserialize)]
+struct Header {
+    #[allow(dead_code)]
+    stamp: Time,
+    frame_id: String,
+}
+
+/// sensor_msgs/msg/Image, field for field.
+#[derive(Debug, Deserialize)]
+struct ImageMsg {
+    header: Header,
+    height: u32,
+    width: u32,
+    encoding: String,
+    is_bigendian: u8,
+    step: u32,
+    #[serde(with = "serde_bytes")]
+    data: Vec<u8>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RegionOfInterest {
+    #[allow(dead_code)]
+    x_offset: u32,
+    #[allow(dead_code)]
+    y_offset: u32,
+    #[allow(dead_code)]
+    height: u32,
+    #[allow(dead_code)]
+    width: u32,
+    #[allow(dead_code)]
+    do_rectify: bool,
+}
+
+/// sensor_msgs/msg/CameraInfo, field for field.
+#[derive(Debug, Deserialize)]
+struct CameraInfoMsg {
+    #[allow(dead_code)]
+    header: Header,
+    height: u32,
+    width: u32,
+    #[allow(dead_code)]
+    distortion_model: String,
+    #[allow(dead_code)]
+    d: Vec<f64>,
+    k: [f64; 9],
+    #[allow(dead_code)]
+    r: [f64; 9],
+    #[allow(dead_code)]
+    p: [f64; 12],
+    #[allow(dead_code)]
+    binning_x: u32,
+    #[allow(dead_code)]
+    binning_y: u32,
+    #[allow(dead_code)]
+    roi: RegionOfInterest,
+}
+
+/// Decodes a CDR message after its four-byte encapsulation header, in the byte order it names.
+fn decode_cdr<T: for<'de> Deserialize<'de>>(data: &[u8]) -> Result<T, String> {
+    if data.len() < 4 {
+        return Err("message shorter than its CDR header".into());
+    }
+    let body = &data[4..];
+    let result = match (data[0], data[1]) {
+        (0x00, 0x01) => cdr_encoding::from_bytes::<T, LittleEndian>(body),
+        (0x00, 0x00) => cdr_encoding::from_bytes::<T, BigEndian>(body),
+        (a, b) => return Err(format!("unsupported CDR encapsulation {a:#04x} {b:#04x}")),
+    };
+    result.map(|(v, _)| v).map_err(|e| e.to_string())
+}
+
+/// A topic of the recording that Cairn can read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topic {
+    pub name: String,
+    pub schema: String,
+    pub messages: usize,
+    /// For image topics, the pixel encoding of the first message.
+    pub encoding: Option<String>,
+}
+
+/// Which frame of which topics to take.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BagSelection {
+    /// The depth topic; found automatically (the image topic in 16UC1 or 32FC1) when None.
+    pub depth_topic: Option<String>,
+    /// The colour topic; found automatically (rgb8 or bgr8) when None.
+    pub colour_topic: Option<String>,
+    /// The index of the depth message to take...
+    pub frame: Option<usize>,
+    /// ...or the log time (ns) it should be nearest to.
+    pub time_ns: Option<u64>,
+}
+
+/// One frame read from a recording, with what was chosen and why.
+#[derive(Debug, Clone)]
+pub struct BagFrame {
+    pub depth: DepthImage,
+    pub camera: Camera,
+    /// False when no CameraInfo was found and the default field of view stands in.
+    pub intrinsics_found: bool,
+    pub colour: Option<RgbImage>,
+    pub depth_topic: String,
+    pub colour_topic: Option<String>,
+    pub info_topic: Option<String>,
+    pub frame_index: usize,
+    pub log_time_ns: u64,
+    pub frame_id: String,
+}
+
+fn bad(file: &Path, field: &str, message: impl Into<String>) -> ImportError {
+    ImportError::Invalid(Problem {
+        file: file.to_path_buf(),
+        field: field.to_string(),
+        message: message.into(),
+    })
+}
+
+fn map(path: &Path) -> Result<memmap2::Mmap, ImportError> {
+    let file = std::fs::File::open(path).map_err(|e| ImportError::Read {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    // SAFETY: the map is read-only and lives only while this import reads it; a recording
+    // changed underneath would give wrong bytes, which the decoders reject, not undefined reads
+    // through Rust references kept past the import.
+    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| ImportError::Read {
+        path: path.to_path_buf(),
+        source: e,
+    })
+}
+
+fn mcap_error(path: &Path, e: mcap::McapError) -> ImportError {
+    bad(path, "", format!("not a readable MCAP file: {e}"))
+}
+
+/// The topics of a recording, with message counts.
+pub fn topics(path: &Path) -> Result<Vec<Topic>, ImportError> {
+    let mapped = map(path)?;
+    let mut found: BTreeMap<String, Topic> = BTreeMap::new();
+    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+        let message = message.map_err(|e| mcap_error(path, e))?;
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        let entry = found
+            .entry(message.channel.topic.clone())
+            .or_insert_with(|| Topic {
+                name: message.channel.topic.clone(),
+                schema: schema.clone(),
+                messages: 0,
+                encoding: None,
+            });
+        if entry.messages == 0 && schema == IMAGE_SCHEMA {
+            entry.encoding = decode_cdr::<ImageMsg>(&message.data)
+                .ok()
+                .map(|m| m.encoding);
+        }
+        entry.messages += 1;
+    }
+    Ok(found.into_values().collect())
+}
+
+fn is_depth(encoding: &str) -> bool {
+    matches!(encoding, "16UC1" | "32FC1" | "mono16")
+}
+
+fn is_colour(encoding: &str) -> bool {
+    matches!(encoding, "rgb8" | "bgr8")
+}
+
+/// Reads one frame: the chosen depth message, the colour message and camera info nearest to it
+/// in time.
+pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, ImportError> {
+    let all = topics(path)?;
+    let listing = || {
+        if all.is_empty() {
+            "the file holds no messages".to_string()
+        } else {
+            let names: Vec<String> = all
+                .iter()
+                .map(|t| match &t.encoding {
+                    Some(e) => format!("{} ({}, {e})", t.name, t.schema),
+                    None => format!("{} ({})", t.name, t.schema),
+                })
+                .collect();
+            format!("topics: {}", names.join(", "))
+        }
+    };
+    let pick = |wanted: &Option<String>, kind: &str, accept: fn(&str) -> bool| {
+        if let Some(name) = wanted {
+            let topic = all
+                .iter()
+                .find(|t| &t.name == name)
+                .ok_or_else(|| bad(path, "topic", format!("no topic '{name}' ({})", listing())))?;
+            if topic.schema != IMAGE_SCHEMA {
+                return Err(bad(
+                    path,
+                    "topic",
+                    format!("'{name}' carries {}, not {IMAGE_SCHEMA}", topic.schema),
+                ));
+            }
+            return Ok(Some(topic.name.clone()));
+        }
+        let candidates: Vec<&Topic> = all
+            .iter()
+            .filter(|t| t.schema == IMAGE_SCHEMA && t.encoding.as_deref().is_some_and(accept))
+            .collect();
+        match candidates.as_slice() {
+            [] => Ok(None),
+            [one] => Ok(Some(one.name.clone())),
+            many => {
+                // Prefer a topic that says what it is.
+                let named: Vec<&&Topic> = many.iter().filter(|t| t.name.contains(kind)).collect();
+                match named.as_slice() {
+                    [one] => Ok(Some(one.name.clone())),
+                    _ => Err(bad(
+                        path,
+                        "topic",
+                        format!(
+                            "several {kind} topics; choose one with --topic ({})",
+                            listing()
+                        ),
+                    )),
+                }
+            }
+        }
+    };
+    let depth_topic = pick(&selection.depth_topic, "depth", is_depth)?.ok_or_else(|| {
+        bad(
+            path,
+            "topic",
+            format!(
+                "no depth images (sensor_msgs/msg/Image in 16UC1 or 32FC1); {}",
+                listing()
+            ),
+        )
+    })?;
+    let colour_topic = pick(&selection.colour_topic, "color", is_colour)
+        .ok()
+        .flatten();
+    // Camera info beside the depth topic: the one sharing the longest topic prefix.
+    let info_topic = all
+        .iter()
+        .filter(|t| t.schema == CAMERA_INFO_SCHEMA)
+        .max_by_key(|t| {
+            let common = t
+                .name
+                .chars()
+                .zip(depth_topic.chars())
+                .take_while(|(a, b)| a == b)
+                .count();
+            (common, std::cmp::Reverse(t.name.clone()))
+        })
+        .map(|t| t.name.clone());
+
+    // Second pass: the depth messages' times, then the chosen messages themselves.
+    let mapped = map(path)?;
+    let mut depth_times = Vec::new();
+    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+        let message = message.map_err(|e| mcap_error(path, e))?;
+        if message.channel.topic == depth_topic {
+            depth_times.push(message.log_time);
+        }
+    }
+    let frame_index = match (selection.frame, selection.time_ns) {
+        (Some(k), _) => {
+            if k >= depth_times.len() {
+                return Err(bad(
+                    path,
+                    "frame",
+                    format!(
+                        "frame {k} asked for, but '{depth_topic}' has {} messages",
+                        depth_times.len()
+                    ),
+                ));
+            }
+            k
+        }
+        (None, Some(t)) => depth_times
+            .iter()
+            .enumerate()
+            .min_by_key(|(_, lt)| lt.abs_diff(t))
+            .map(|(k, _)| k)
+            .unwrap_or(0),
+        (None, None) => 0,
+    };
+    let log_time_ns = depth_times[frame_index];
+    let (mut depth_msg, mut colour_msg, mut info_msg) = (None, None, None);
+    let mut seen = 0usize;
+    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+        let message = message.map_err(|e| mcap_error(path, e))?;
+        let topic = &message.channel.topic;
+        let gap = message.log_time.abs_diff(log_time_ns);
+        if *topic == depth_topic {
+            if seen == frame_index {
+                depth_msg = Some(message.data.into_owned());
+            }
+            seen += 1;
+        } else if Some(topic) == colour_topic.as_ref() {
+            if colour_msg.as_ref().is_none_or(|(g, _)| gap < *g) {
+                colour_msg = Some((gap, message.data.into_owned()));
+            }
+        } else if Some(topic) == info_topic.as_ref()
+            && info_msg.as_ref().is_none_or(|(g, _)| gap < *g)
+        {
+            info_msg = Some((gap, message.data.into_owned()));
+        }
+    }
+    let depth_data = depth_msg.expect("the frame index was counted on the same file");
+    let field = format!("{depth_topic}[{frame_index}]");
+    let image: ImageMsg = decode_cdr(&depth_data)
+        .map_err(|e| bad(path, &field, format!("bad Image message: {e}")))?;
+    let depth = depth_from_message(&image).map_err(|e| bad(path, &field, e))?;
+
+    let (camera, intrinsics_found) = match &info_msg {
+        Some((_, data)) => {
+            let info_field = info_topic.clone().unwrap_or_default();
+            let info: CameraInfoMsg = decode_cdr(data)
+                .map_err(|e| bad(path, &info_field, format!("bad CameraInfo message: {e}")))?;
+            if info.width != image.width || info.height != image.height {
+                return Err(bad(
+                    path,
+                    &info_field,
+                    format!(
+                        "camera info is for {} x {} images, the depth is {} x {}",
+                        info.width, info.height, image.width, image.height
+                    ),
+                ));
+            }
+            let (fx, fy) = (info.k[0], info.k[4]);
+            if !(fx > 0.0 && fy > 0.0) {
+                return Err(bad(
+                    path,
+                    &info_field,
+                    "camera info has no focal length (k)",
+                ));
+            }
+            (
+                camera_with(
+                    image.width,
+                    image.height,
+                    Intrinsics {
+                        fx,
+                        fy,
+                        cx: info.k[2],
+                        cy: info.k[5],
+                    },
+                ),
+                true,
+            )
+        }
+        None => (
+            Camera::default_for(&Shelf::default(), image.width, image.height),
+            false,
+        ),
+    };
+    let colour = match &colour_msg {
+        Some((_, data)) => {
+            let cfield = colour_topic.clone().unwrap_or_default();
+            let msg: ImageMsg = decode_cdr(data)
+                .map_err(|e| bad(path, &cfield, format!("bad Image message: {e}")))?;
+            Some(colour_from_message(&msg).map_err(|e| bad(path, &cfield, e))?)
+        }
+        None => None,
+    };
+    Ok(BagFrame {
+        depth,
+        camera,
+        intrinsics_found,
+        colour,
+        depth_topic,
+        colour_topic: colour_topic.filter(|_| colour_msg.is_some()),
+        info_topic: info_topic.filter(|_| info_msg.is_some()),
+        frame_index,
+        log_time_ns,
+        frame_id: image.header.frame_id,
+    })
+}
+
+/// A camera with the given intrinsics in the default set-up's pose.
+fn camera_with(width: u32, height: u32, intrinsics: Intrinsics) -> Camera {
+    let reference = Camera::default_for(&Shelf::default(), width, height);
+    Camera {
+        width,
+        height,
+        intrinsics,
+        pose: Isometry3::from_parts(reference.pose.translation, default_rotation()),
+    }
+}
+
+fn rows(msg: &ImageMsg, bytes_per_pixel: usize) -> Result<Vec<&[u8]>, String> {
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    if w == 0 || h == 0 {
+        return Err(format!("image is {w} x {h}"));
+    }
+    let step = msg.step as usize;
+    if step < w * bytes_per_pixel {
+        return Err(format!(
+            "row step {step} is shorter than {w} pixels of {bytes_per_pixel} bytes"
+        ));
+    }
+    if msg.data.len() < step * (h - 1) + w * bytes_per_pixel {
+        return Err(format!(
+            "data holds {} bytes, {h} rows of step {step} need {}",
+            msg.data.len(),
+            step * h
+        ));
+    }
+    Ok((0..h)
+        .map(|r| &msg.data[r * step..r * step + w * bytes_per_pixel])
+        .collect())
+}
+
+fn depth_from_message(msg: &ImageMsg) -> Result<DepthImage, String> {
+    let big = msg.is_bigendian != 0;
+    let values: Vec<f32> = match msg.encoding.as_str() {
+        "16UC1" | "mono16" => rows(msg, 2)?
+            .into_iter()
+            .flat_map(|row| row.chunks_exact(2))
+            .map(|b| {
+                let v = if big {
+                    u16::from_be_bytes([b[0], b[1]])
+                } else {
+                    u16::from_le_bytes([b[0], b[1]])
+                };
+                f32::from(v) / 1000.0
+            })
+            .collect(),
+        "32FC1" => rows(msg, 4)?
+            .into_iter()
+            .flat_map(|row| row.chunks_exact(4))
+            .map(|b| {
+                let b = [b[0], b[1], b[2], b[3]];
+                let v = if big {
+                    f32::from_be_bytes(b)
+                } else {
+                    f32::from_le_bytes(b)
+                };
+                if v.is_finite() && v > 0.0 { v } else { 0.0 }
+            })
+            .collect(),
+        other => {
+            return Err(format!(
+                "depth images must be 16UC1 (mm) or 32FC1 (m), this one is {other}"
+            ));
+        }
+    };
+    if !values.iter().any(|&z| z > 0.0) {
+        return Err("no pixel has a depth (the image is empty)".into());
+    }
+    Ok(DepthImage::from_raw(msg.width, msg.height, values).expect("sizes checked"))
+}
+
+fn colour_from_message(msg: &ImageMsg) -> Result<RgbImage, String> {
+    let swap = match msg.encoding.as_str() {
+        "rgb8" => false,
+        "bgr8" => true,
+        other => {
+            return Err(format!(
+                "colour images must be rgb8 or bgr8, this one is {other}"
+            ));
+        }
+    };
+    let data: Vec<u8> = rows(msg, 3)?
+        .into_iter()
+        .flat_map(|row| row.chunks_exact(3))
+        .flat_map(|p| {
+            if swap {
+                [p[2], p[1], p[0]]
+            } else {
+                [p[0], p[1], p[2]]
+            }
+        })
+        .collect();
+    Ok(RgbImage::from_raw(msg.width, msg.height, data).expect("sizes checked"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::borrow::Cow;
+    use std::sync::Arc;
+
+    /// A CDR writer just big enough for the two messages, so the reader is tested against bytes
+    /// laid out by hand rather than by the decoder's own serializer.
+    struct Cdr(Vec<u8>);
+
+    impl Cdr {
+        fn new() -> Self {
+            Cdr(vec![0x00, 0x01, 0x00, 0x00])
+        }
+        fn align(&mut self, n: usize) {
+            while !(self.0.len() - 4).is_multiple_of(n) {
+                self.0.push(0);
+            }
+        }
+        fn u32(&mut self, v: u32) -> &mut Self {
+            self.align(4);
+            self.0.extend_from_slice(&v.to_le_bytes());
+            self
+        }
+        fn i32(&mut self, v: i32) -> &mut Self {
+            self.align(4);
+            self.0.extend_from_slice(&v.to_le_bytes());
+            self
+        }
+        fn f64(&mut self, v: f64) -> &mut Self {
+            self.align(8);
+            self.0.extend_from_slice(&v.to_le_bytes());
+            self
+        }
+        fn string(&mut self, s: &str) -> &mut Self {
+            self.u32(s.len() as u32 + 1);
+            self.0.extend_from_slice(s.as_bytes());
+            self.0.push(0);
+            self
+        }
+        fn bytes(&mut self, b: &[u8]) -> &mut Self {
+            self.u32(b.len() as u32);
+            self.0.extend_from_slice(b);
+            self
+        }
+        fn u8(&mut self, v: u8) -> &mut Self {
+            self.0.push(v);
+            self
+        }
+    }
+
+    fn image_msg(w: u32, h: u32, encoding: &str, data: &[u8], bpp: u32) -> Vec<u8> {
+        let mut c = Cdr::new();
+        c.i32(1)
+            .u32(2)
+            .string("camera")
+            .u32(h)
+            .u32(w)
+            .string(encoding)
+            .u8(0)
+            .u32(w * bpp);
+        c.bytes(data);
+        c.0
+    }
+
+    fn info_msg(w: u32, h: u32, k: [f64; 9]) -> Vec<u8> {
+        let mut c = Cdr::new();
+        c.i32(1)
+            .u32(2)
+            .string("camera")
+            .u32(h)
+            .u32(w)
+            .string("plumb_bob");
+        c.u32(0); // no distortion coefficients
+        for v in k {
+            c.f64(v);
+        }
+        for _ in 0..21 {
+            c.f64(0.0);
+        }
+        c.u32(1).u32(1);
+        c.u32(0).u32(0).u32(0).u32(0).u8(0);
+        c.0
+    }
+
+    fn write_bag(path: &Path, messages: &[(&str, &str, u64, Vec<u8>)]) {
+        let mut writer = mcap::Writer::new(std::fs::File::create(path).unwrap()).unwrap();
+        let mut schemas: BTreeMap<String, Arc<mcap::Schema>> = BTreeMap::new();
+        let mut channels: BTreeMap<String, Arc<mcap::Channel>> = BTreeMap::new();
+        for (seq, (topic, schema, time, data)) in messages.iter().enumerate() {
+            let next_schema = schemas.len() as u16 + 1;
+            let schema = schemas
+                .entry(schema.to_string())
+                .or_insert_with(|| {
+                    Arc::new(mcap::Schema {
+                        id: next_schema,
+                        name: schema.to_string(),
+                        encoding: "ros2msg".into(),
+                        data: Cow::Borrowed(b""),
+                    })
+                })
+                .clone();
+            let next_channel = channels.len() as u16 + 1;
+            let channel = channels
+                .entry(topic.to_string())
+                .or_insert_with(|| {
+                    Arc::new(mcap::Channel {
+                        id: next_channel,
+                        topic: topic.to_string(),
+                        message_encoding: "cdr".into(),
+                        metadata: Default::default(),
+                        schema: Some(schema),
+                    })
+                })
+                .clone();
+            writer
+                .write(&mcap::Message {
+                    channel,
+                    sequence: seq as u32,
+                    log_time: *time,
+                    publish_time: *time,
+                    data: Cow::Owned(data.clone()),
+                })
+                .unwrap();
+        }
+        writer.finish().unwrap();
+    }
+
+    #[test]
+    fn depth_colour_and_intrinsics_come_out_of_a_recording() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cell.mcap");
+        let depth0: Vec<u8> = [500u16, 0, 700, 800]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let depth1: Vec<u8> = [600u16; 4].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let bgr = [1u8, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12];
+        let k = [300.0, 0.0, 1.0, 0.0, 310.0, 0.5, 0.0, 0.0, 1.0];
+        write_bag(
+            &path,
+            &[
+                (
+                    "/cam/depth/camera_info",
+                    CAMERA_INFO_SCHEMA,
+                    10,
+                    info_msg(2, 2, k),
+                ),
+                (
+                    "/cam/depth/image_raw",
+                    IMAGE_SCHEMA,
+                    10,
+                    image_msg(2, 2, "16UC1", &depth0, 2),
+                ),
+                (
+                    "/cam/color/image_raw",
+                    IMAGE_SCHEMA,
+                    11,
+                    image_msg(2, 2, "bgr8", &bgr, 3),
+                ),
+                (
+                    "/cam/depth/image_raw",
+                    IMAGE_SCHEMA,
+                    20,
+                    image_msg(2, 2, "16UC1", &depth1, 2),
+                ),
+            ],
+        );
+        let frame = read_frame(&path, &BagSelection::default()).unwrap();
+        assert_eq!(frame.depth_topic, "/cam/depth/image_raw");
+        assert_eq!(frame.colour_topic.as_deref(), Some("/cam/color/image_raw"));
+        assert!(frame.intrinsics_found);
+        assert_eq!(frame.camera.intrinsics.fx, 300.0);
+        assert_eq!(frame.camera.intrinsics.cy, 0.5);
+        assert_eq!(frame.depth.as_raw(), &vec![0.5, 0.0, 0.7, 0.8]);
+        assert_eq!(frame.colour.unwrap().get_pixel(0, 0).0, [3, 2, 1]);
+        let second = read_frame(
+            &path,
+            &BagSelection {
+                time_ns: Some(19),
+                ..BagSelection::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(second.frame_index, 1);
+        assert_eq!(second.depth.get_pixel(0, 0).0[0], 0.6);
+        let err = read_frame(
+            &path,
+            &BagSelection {
+                frame: Some(5),
+                ..BagSelection::default()
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("cell.mcap: frame:") && err.contains("2 messages"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn recordings_without_depth_or_truncated_say_so() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("colour-only.mcap");
+        let rgb = [0u8; 12];
+        write_bag(
+            &path,
+            &[(
+                "/cam/color/image_raw",
+                IMAGE_SCHEMA,
+                1,
+                image_msg(2, 2, "rgb8", &rgb, 3),
+            )],
+        );
+        let err = read_frame(&path, &BagSelection::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("colour-only.mcap: topic: no depth images"),
+            "{err}"
+        );
+        assert!(
+            err.contains("/cam/color/image_raw (sensor_msgs/msg/Image, rgb8)"),
+            "{err}"
+        );
+
+        let bytes = std::fs::read(&path).unwrap();
+        let cut = dir.path().join("cut.mcap");
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let err = read_frame(&cut, &BagSelection::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("cut.mcap"), "{err}");
+
+        let short = dir.path().join("short-data.mcap");
+        write_bag(
+            &short,
+            &[(
+                "/d",
+                IMAGE_SCHEMA,
+                1,
+                image_msg(4, 4, "16UC1", &[1, 2, 3], 2),
+            )],
+        );
+        let err = read_frame(&short, &BagSelection::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("short-data.mcap"), "{err}");
+    }
+}

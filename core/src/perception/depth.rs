@@ -1,0 +1,576 @@
+//! Depth and colour images as cells record them, and the camera description that goes with
+//! them (the intrinsics JSON documented in docs/import.md).
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use image::{DynamicImage, ImageReader};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+use super::ImportError;
+use crate::scene::format::{MAX_IMAGE_SIDE, ShelfJson};
+use crate::scene::{
+    Camera, DepthImage, Intrinsics, Problem, RgbImage, Shelf, rotation_from_euler_xyz_degrees,
+};
+
+/// How the values of a depth image map to distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthScale {
+    /// 16-bit images: millimetres per unit (1.0 for the common millimetre PNG).
+    pub mm_per_unit: f64,
+    /// 8-bit images: the distances (mm) that 255 and 1 stand for; 0 is always "no return".
+    pub near_mm: Option<f64>,
+    pub far_mm: Option<f64>,
+    /// 8-bit images: 255 is far and 1 is near instead.
+    pub invert: bool,
+}
+
+impl Default for DepthScale {
+    fn default() -> Self {
+        Self {
+            mm_per_unit: 1.0,
+            near_mm: None,
+            far_mm: None,
+            invert: false,
+        }
+    }
+}
+
+fn problem(file: &Path, field: &str, message: impl Into<String>) -> ImportError {
+    ImportError::Invalid(Problem {
+        file: file.to_path_buf(),
+        field: field.to_string(),
+        message: message.into(),
+    })
+}
+
+fn check_size(file: &Path, width: u32, height: u32) -> Result<(), ImportError> {
+    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(problem(
+            file,
+            "size",
+            format!("image is {width} x {height}; sides must be 1..={MAX_IMAGE_SIDE}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads a depth image: 16-bit grey PNG (units of `scale.mm_per_unit`), 8-bit grey PNG or JPEG
+/// (mapped between `near_mm` and `far_mm`), or 32-bit float TIFF in metres.
+pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let depth = if matches!(ext.as_deref(), Some("tif" | "tiff")) {
+        read_float_tiff(path)?
+    } else {
+        let image = open_image(path)?;
+        check_size(path, image.width(), image.height())?;
+        match image {
+            DynamicImage::ImageLuma16(img) => {
+                let k = (scale.mm_per_unit / 1000.0) as f32;
+                if k <= 0.0 || !k.is_finite() {
+                    return Err(problem(path, "scale", "the depth scale must be positive"));
+                }
+                DepthImage::from_fn(img.width(), img.height(), |x, y| {
+                    image::Luma([f32::from(img.get_pixel(x, y).0[0]) * k])
+                })
+            }
+            DynamicImage::ImageLuma8(img) => {
+                let (Some(near), Some(far)) = (scale.near_mm, scale.far_mm) else {
+                    return Err(problem(
+                        path,
+                        "pixels",
+                        "an 8-bit depth image needs the distances its values stand for \
+                         (--near and --far, in mm)",
+                    ));
+                };
+                if !(near > 0.0 && far > near) {
+                    return Err(problem(
+                        path,
+                        "range",
+                        format!("need 0 < near < far, got near {near} mm, far {far} mm"),
+                    ));
+                }
+                let (v_near, v_far) = if scale.invert {
+                    (1.0, 255.0)
+                } else {
+                    (255.0, 1.0)
+                };
+                DepthImage::from_fn(img.width(), img.height(), |x, y| {
+                    let v = f64::from(img.get_pixel(x, y).0[0]);
+                    let z = if v == 0.0 {
+                        0.0
+                    } else {
+                        far + (v - v_far) / (v_near - v_far) * (near - far)
+                    };
+                    image::Luma([(z / 1000.0) as f32])
+                })
+            }
+            other => {
+                return Err(problem(
+                    path,
+                    "pixels",
+                    format!(
+                        "a depth image must be one grey channel of 8 or 16 bits (or a 32-bit \
+                         float TIFF); this one is {:?}",
+                        other.color()
+                    ),
+                ));
+            }
+        }
+    };
+    if !depth.as_raw().iter().any(|&z| z > 0.0) {
+        return Err(problem(
+            path,
+            "pixels",
+            "no pixel has a depth (the image is empty)",
+        ));
+    }
+    Ok(depth)
+}
+
+fn open_image(path: &Path) -> Result<DynamicImage, ImportError> {
+    let reader = ImageReader::open(path)
+        .map_err(|e| ImportError::Read {
+            path: path.to_path_buf(),
+            source: e,
+        })?
+        .with_guessed_format()
+        .map_err(|e| ImportError::Read {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+    reader
+        .decode()
+        .map_err(|e| problem(path, "", format!("not a readable image: {e}")))
+}
+
+fn read_float_tiff(path: &Path) -> Result<DepthImage, ImportError> {
+    use tiff::decoder::{Decoder, DecodingResult};
+    let file = File::open(path).map_err(|e| ImportError::Read {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let bad = |e: tiff::TiffError| problem(path, "", format!("not a readable TIFF: {e}"));
+    let mut decoder = Decoder::new(BufReader::new(file)).map_err(bad)?;
+    let (w, h) = decoder.dimensions().map_err(bad)?;
+    check_size(path, w, h)?;
+    let colour = decoder.colortype().map_err(bad)?;
+    if colour != tiff::ColorType::Gray(32) {
+        return Err(problem(
+            path,
+            "pixels",
+            format!(
+                "a TIFF depth image must be one 32-bit float channel in metres, not {colour:?}"
+            ),
+        ));
+    }
+    let values = match decoder.read_image().map_err(bad)? {
+        DecodingResult::F32(v) => v,
+        _ => {
+            return Err(problem(
+                path,
+                "pixels",
+                "a TIFF depth image must hold 32-bit floats (metres), not integers",
+            ));
+        }
+    };
+    if values.len() != (w * h) as usize {
+        return Err(problem(
+            path,
+            "pixels",
+            "the TIFF holds fewer pixels than its size says",
+        ));
+    }
+    let cleaned = values
+        .into_iter()
+        .map(|z| if z.is_finite() && z > 0.0 { z } else { 0.0 })
+        .collect();
+    Ok(DepthImage::from_raw(w, h, cleaned).expect("length checked"))
+}
+
+/// Reads a colour image (PNG or JPEG) as 8-bit RGB.
+pub fn read_colour(path: &Path) -> Result<RgbImage, ImportError> {
+    let image = open_image(path)?;
+    check_size(path, image.width(), image.height())?;
+    Ok(image.to_rgb8())
+}
+
+/// The intrinsics JSON: the depth camera, optionally where it stands in the shelf's frame, the
+/// shelf, and a colour camera beside it. Lengths in millimetres, angles in degrees. Its first
+/// eight fields are those of a scene.json's `camera`, which can be copied in as it is.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraFile {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Camera position in the shelf's world frame, mm. With `rotation`; both absent, the
+    /// default set-up: 400 mm in front of the opening at mid-height, looking in.
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    /// XYZ Euler angles (degrees) of the camera's OpenCV axes (x right, y down, z forward) in
+    /// the world frame; the default set-up is [-90, 0, 0].
+    #[serde(default)]
+    pub rotation: Option<[f64; 3]>,
+    #[serde(default)]
+    pub shelf: Option<ShelfJson>,
+    #[serde(default)]
+    pub colour: Option<ColourCameraJson>,
+}
+
+/// A colour camera beside the depth camera: its intrinsics and the depth-to-colour transform
+/// (T_o^d of paper 004 eq. 2, inverted: where a depth-frame point lands in the colour frame).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColourCameraJson {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// XYZ Euler degrees of the depth-to-colour rotation.
+    #[serde(default)]
+    pub rotation: [f64; 3],
+    /// Depth-to-colour translation, mm.
+    #[serde(default)]
+    pub translation: [f64; 3],
+}
+
+/// A colour camera and how depth-frame points reach it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ColourCamera {
+    pub intrinsics: Intrinsics,
+    pub depth_to_colour: Isometry3<f64>,
+}
+
+/// Everything the intrinsics JSON gives, in Cairn's units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSetup {
+    pub camera: Camera,
+    pub shelf: Shelf,
+    pub colour: Option<ColourCamera>,
+}
+
+pub fn default_rotation() -> UnitQuaternion<f64> {
+    // Columns: camera x -> world +x, camera y (down) -> world -z, camera z -> world +y.
+    let axes = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes))
+}
+
+impl CameraFile {
+    pub fn load(path: &Path) -> Result<Self, ImportError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ImportError::Read {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        let de = &mut serde_json::Deserializer::from_str(&text);
+        let file: CameraFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let field = e.path().to_string();
+            problem(
+                path,
+                if field == "." { "" } else { &field },
+                e.inner().to_string(),
+            )
+        })?;
+        file.check(path)?;
+        Ok(file)
+    }
+
+    fn check(&self, path: &Path) -> Result<(), ImportError> {
+        check_size(path, self.width, self.height)?;
+        for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(problem(
+                    path,
+                    name,
+                    format!("must be a positive focal length, got {v}"),
+                ));
+            }
+        }
+        for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
+            if !v.is_finite() {
+                return Err(problem(path, name, "must be a finite number"));
+            }
+        }
+        match (self.position, self.rotation) {
+            (Some(_), None) => {
+                return Err(problem(path, "rotation", "a position needs a rotation"));
+            }
+            (None, Some(_)) => {
+                return Err(problem(path, "position", "a rotation needs a position"));
+            }
+            _ => {}
+        }
+        if let Some(shelf) = &self.shelf {
+            let mut problems = Vec::new();
+            shelf.check(path, "shelf", &mut problems);
+            if let Some(p) = problems.into_iter().next() {
+                return Err(ImportError::Invalid(p));
+            }
+        }
+        if let Some(c) = &self.colour {
+            for (name, v) in [("colour.fx", c.fx), ("colour.fy", c.fy)] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(problem(
+                        path,
+                        name,
+                        format!("must be a positive focal length, got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn setup(&self) -> CameraSetup {
+        let shelf = self
+            .shelf
+            .as_ref()
+            .map_or_else(Shelf::default, ShelfJson::to_shelf);
+        let pose = match (self.position, self.rotation) {
+            (Some(position), Some(rotation)) => Isometry3::from_parts(
+                Translation3::from(Vector3::from(position) / 1000.0),
+                rotation_from_euler_xyz_degrees(rotation),
+            ),
+            _ => Camera::default_for(&shelf, self.width, self.height).pose,
+        };
+        CameraSetup {
+            camera: Camera {
+                width: self.width,
+                height: self.height,
+                intrinsics: Intrinsics {
+                    fx: self.fx,
+                    fy: self.fy,
+                    cx: self.cx,
+                    cy: self.cy,
+                },
+                pose,
+            },
+            shelf,
+            colour: self.colour.map(|c| ColourCamera {
+                intrinsics: Intrinsics {
+                    fx: c.fx,
+                    fy: c.fy,
+                    cx: c.cx,
+                    cy: c.cy,
+                },
+                depth_to_colour: Isometry3::from_parts(
+                    Translation3::from(Vector3::from(c.translation) / 1000.0),
+                    rotation_from_euler_xyz_degrees(c.rotation),
+                ),
+            }),
+        }
+    }
+}
+
+/// Moves a colour image into the depth camera's frame (paper 004 eq. 2): every depth pixel's
+/// point is carried into the colour camera and takes the colour it projects onto; pixels with
+/// no depth, or landing outside the colour image, stay black.
+pub fn register_colour(
+    depth: &DepthImage,
+    camera: &Camera,
+    colour: &RgbImage,
+    colour_camera: &ColourCamera,
+) -> RgbImage {
+    let k = camera.intrinsics;
+    let c = colour_camera.intrinsics;
+    RgbImage::from_fn(depth.width(), depth.height(), |x, y| {
+        let z = f64::from(depth.get_pixel(x, y).0[0]);
+        if z <= 0.0 {
+            return image::Rgb([0, 0, 0]);
+        }
+        let p = Point3::new(
+            (f64::from(x) - k.cx) / k.fx * z,
+            (f64::from(y) - k.cy) / k.fy * z,
+            z,
+        );
+        let q = colour_camera.depth_to_colour * p;
+        if q.z <= 0.0 {
+            return image::Rgb([0, 0, 0]);
+        }
+        let u = (c.fx * q.x / q.z + c.cx).round();
+        let v = (c.fy * q.y / q.z + c.cy).round();
+        if u < 0.0 || v < 0.0 || u >= f64::from(colour.width()) || v >= f64::from(colour.height()) {
+            return image::Rgb([0, 0, 0]);
+        }
+        *colour.get_pixel(u as u32, v as u32)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, ImageBuffer, Luma};
+
+    fn tmp() -> tempfile::TempDir {
+        tempfile::tempdir().unwrap()
+    }
+
+    #[test]
+    fn sixteen_bit_png_is_millimetres_times_scale() {
+        let dir = tmp();
+        let path = dir.path().join("d.png");
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> =
+            ImageBuffer::from_fn(4, 2, |x, _| Luma([if x == 0 { 0 } else { 500 }]));
+        img.save(&path).unwrap();
+        let d = read_depth(&path, &DepthScale::default()).unwrap();
+        assert_eq!(d.get_pixel(0, 0).0[0], 0.0);
+        assert!((d.get_pixel(1, 0).0[0] - 0.5).abs() < 1e-6);
+        let quarter = DepthScale {
+            mm_per_unit: 0.25,
+            ..DepthScale::default()
+        };
+        assert!((read_depth(&path, &quarter).unwrap().get_pixel(1, 0).0[0] - 0.125).abs() < 1e-6);
+    }
+
+    #[test]
+    fn eight_bit_maps_between_near_and_far() {
+        let dir = tmp();
+        let path = dir.path().join("d.png");
+        let img = GrayImage::from_fn(3, 1, |x, _| Luma([[0u8, 255, 1][x as usize]]));
+        img.save(&path).unwrap();
+        let err = read_depth(&path, &DepthScale::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("d.png") && err.contains("--near"), "{err}");
+        let scale = DepthScale {
+            near_mm: Some(400.0),
+            far_mm: Some(900.0),
+            ..DepthScale::default()
+        };
+        let d = read_depth(&path, &scale).unwrap();
+        assert_eq!(d.get_pixel(0, 0).0[0], 0.0);
+        assert!((d.get_pixel(1, 0).0[0] - 0.4).abs() < 1e-6);
+        assert!((d.get_pixel(2, 0).0[0] - 0.9).abs() < 1e-6);
+        let inverted = read_depth(
+            &path,
+            &DepthScale {
+                invert: true,
+                ..scale
+            },
+        )
+        .unwrap();
+        assert!((inverted.get_pixel(1, 0).0[0] - 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn colour_images_and_empty_depth_are_refused_by_name() {
+        let dir = tmp();
+        let rgb = dir.path().join("c.png");
+        RgbImage::new(4, 4).save(&rgb).unwrap();
+        let err = read_depth(&rgb, &DepthScale::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("c.png: pixels:") && err.contains("grey"),
+            "{err}"
+        );
+        let empty = dir.path().join("e.png");
+        ImageBuffer::<Luma<u16>, Vec<u16>>::new(4, 4)
+            .save(&empty)
+            .unwrap();
+        let err = read_depth(&empty, &DepthScale::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("e.png: pixels:") && err.contains("empty"),
+            "{err}"
+        );
+        let junk = dir.path().join("j.png");
+        std::fs::write(&junk, b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+        let err = read_depth(&junk, &DepthScale::default())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("j.png"), "{err}");
+    }
+
+    #[test]
+    fn float_tiff_is_metres() {
+        let dir = tmp();
+        let path = dir.path().join("d.tiff");
+        {
+            let file = File::create(&path).unwrap();
+            let mut enc = tiff::encoder::TiffEncoder::new(file).unwrap();
+            enc.write_image::<tiff::encoder::colortype::Gray32Float>(2, 1, &[0.75, f32::NAN])
+                .unwrap();
+        }
+        let d = read_depth(&path, &DepthScale::default()).unwrap();
+        assert_eq!(d.get_pixel(0, 0).0[0], 0.75);
+        assert_eq!(d.get_pixel(1, 0).0[0], 0.0);
+    }
+
+    #[test]
+    fn camera_file_names_the_bad_field() {
+        let dir = tmp();
+        let path = dir.path().join("cam.json");
+        std::fs::write(
+            &path,
+            r#"{"width": 640, "height": 480, "fx": -1, "fy": 500, "cx": 320, "cy": 240}"#,
+        )
+        .unwrap();
+        let err = CameraFile::load(&path).unwrap_err().to_string();
+        assert!(err.contains("cam.json: fx:"), "{err}");
+        std::fs::write(&path, r#"{"width": 640, "height": 480, "fx": 500}"#).unwrap();
+        let err = CameraFile::load(&path).unwrap_err().to_string();
+        assert!(err.contains("cam.json") && err.contains("fy"), "{err}");
+    }
+
+    #[test]
+    fn default_pose_is_the_default_set_up() {
+        let file = CameraFile {
+            width: 640,
+            height: 480,
+            fx: 500.0,
+            fy: 500.0,
+            cx: 319.5,
+            cy: 239.5,
+            position: None,
+            rotation: None,
+            shelf: None,
+            colour: None,
+        };
+        let setup = file.setup();
+        let reference = Camera::default_for(&Shelf::default(), 640, 480);
+        assert_eq!(setup.camera.pose, reference.pose);
+        assert!(
+            (default_rotation().angle_to(&rotation_from_euler_xyz_degrees([-90.0, 0.0, 0.0])))
+                < 1e-9
+        );
+    }
+
+    #[test]
+    fn colour_is_moved_into_the_depth_frame() {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 8, 8);
+        let depth = DepthImage::from_pixel(8, 8, Luma([0.5]));
+        // A colour camera 0 mm away with the same intrinsics sees the same pixels...
+        let mut colour = RgbImage::new(8, 8);
+        colour.put_pixel(3, 4, image::Rgb([255, 0, 0]));
+        let same = ColourCamera {
+            intrinsics: camera.intrinsics,
+            depth_to_colour: Isometry3::identity(),
+        };
+        assert_eq!(
+            register_colour(&depth, &camera, &colour, &same)
+                .get_pixel(3, 4)
+                .0,
+            [255, 0, 0]
+        );
+        // ...one shifted along x sees them shifted by fx * t / z pixels.
+        let shift = camera.intrinsics.fx * 0.5 / 0.5; // pixels for a shift of 0.5 m at 0.5 m
+        let dx = 1.0 / shift;
+        let moved = ColourCamera {
+            depth_to_colour: Isometry3::translation(dx * 0.5, 0.0, 0.0),
+            ..same
+        };
+        let registered = register_colour(&depth, &camera, &colour, &moved);
+        assert_eq!(registered.get_pixel(3 - 1, 4).0, [255, 0, 0]);
+    }
+}

@@ -1,0 +1,231 @@
+//! How well segmentation did against true masks and boxes: one-to-one matching of masks by
+//! IoU, and the centre and angle errors of the matched objects' boxes.
+
+use std::collections::HashMap;
+
+use nalgebra::{Matrix3, Rotation3};
+
+use super::segment::{SegmentParams, segment};
+use crate::plan::replenish::{ArrangementClass, classify};
+use crate::scene::{LabelImage, ObjectId, OrientedBox, Scene};
+
+/// A true object and the predicted one it was matched with (None when unmatched).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaskMatch {
+    pub truth: ObjectId,
+    pub predicted: Option<ObjectId>,
+    pub iou: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaskScores {
+    pub matches: Vec<MaskMatch>,
+    /// Objects the segmentation found.
+    pub predicted: usize,
+}
+
+impl MaskScores {
+    /// Mean IoU over the true objects, an unmatched one counting 0.
+    pub fn mean_iou(&self) -> f64 {
+        if self.matches.is_empty() {
+            return if self.predicted == 0 { 1.0 } else { 0.0 };
+        }
+        self.matches.iter().map(|m| m.iou).sum::<f64>() / self.matches.len() as f64
+    }
+
+    pub fn count_right(&self) -> bool {
+        self.predicted == self.matches.len()
+    }
+}
+
+/// Matches true and predicted instances one to one, greedily by IoU (highest first); pairs that
+/// do not overlap are never matched.
+pub fn match_masks(truth: &LabelImage, predicted: &LabelImage) -> MaskScores {
+    let mut area_t: HashMap<ObjectId, usize> = HashMap::new();
+    let mut area_p: HashMap<ObjectId, usize> = HashMap::new();
+    let mut overlap: HashMap<(ObjectId, ObjectId), usize> = HashMap::new();
+    for (t, p) in truth.as_raw().iter().zip(predicted.as_raw()) {
+        if *t != 0 {
+            *area_t.entry(*t).or_default() += 1;
+        }
+        if *p != 0 {
+            *area_p.entry(*p).or_default() += 1;
+        }
+        if *t != 0 && *p != 0 {
+            *overlap.entry((*t, *p)).or_default() += 1;
+        }
+    }
+    let mut pairs: Vec<(f64, ObjectId, ObjectId)> = overlap
+        .iter()
+        .map(|(&(t, p), &n)| {
+            let union = area_t[&t] + area_p[&p] - n;
+            (n as f64 / union as f64, t, p)
+        })
+        .collect();
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut taken_t: HashMap<ObjectId, (ObjectId, f64)> = HashMap::new();
+    let mut taken_p: std::collections::HashSet<ObjectId> = Default::default();
+    for (iou, t, p) in pairs {
+        if !taken_t.contains_key(&t) && !taken_p.contains(&p) {
+            taken_t.insert(t, (p, iou));
+            taken_p.insert(p);
+        }
+    }
+    let mut ids: Vec<ObjectId> = area_t.keys().copied().collect();
+    ids.sort_unstable();
+    MaskScores {
+        matches: ids
+            .into_iter()
+            .map(|t| {
+                let m = taken_t.get(&t);
+                MaskMatch {
+                    truth: t,
+                    predicted: m.map(|m| m.0),
+                    iou: m.map_or(0.0, |m| m.1),
+                }
+            })
+            .collect(),
+        predicted: area_p.len(),
+    }
+}
+
+/// Distance between box centres, metres.
+pub fn centre_error(truth: &OrientedBox, found: &OrientedBox) -> f64 {
+    (truth.center - found.center).norm()
+}
+
+/// The smallest rotation angle (radians) between two boxes' frames, over the 24 ways a box's
+/// axes can be relabelled: a box's frame is only defined up to those.
+pub fn angle_error(truth: &OrientedBox, found: &OrientedBox) -> f64 {
+    let relative =
+        truth.rotation.to_rotation_matrix().inverse() * found.rotation.to_rotation_matrix();
+    let mut best = f64::MAX;
+    for perm in [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ] {
+        for signs in 0..8u8 {
+            let mut m = Matrix3::zeros();
+            for (row, &col) in perm.iter().enumerate() {
+                m[(row, col)] = if signs & (1 << row) == 0 { 1.0 } else { -1.0 };
+            }
+            if m.determinant() < 0.0 {
+                continue;
+            }
+            let symmetry = Rotation3::from_matrix_unchecked(m);
+            best = best.min((relative * symmetry).angle());
+        }
+    }
+    best
+}
+
+/// Segmentation of one scene whose truth is known, scored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneScores {
+    pub masks: MaskScores,
+    /// For each matched object whose true box is known: centre error (m), angle error (rad),
+    /// and the arrangement class of the true box and of the found one.
+    pub boxes: Vec<BoxScore>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxScore {
+    pub truth: ObjectId,
+    pub centre_error: f64,
+    pub angle_error: f64,
+    pub true_class: ArrangementClass,
+    pub found_class: ArrangementClass,
+}
+
+/// The true masks without the objects that show fewer than `min_pixels` pixels: an object
+/// hidden all but a sliver is not one the camera can be asked to find.
+pub fn visible_truth(masks: &LabelImage, min_pixels: usize) -> LabelImage {
+    let mut area: HashMap<ObjectId, usize> = HashMap::new();
+    for &t in masks.as_raw() {
+        *area.entry(t).or_default() += 1;
+    }
+    let mut visible = masks.clone();
+    for px in visible.pixels_mut() {
+        if area[&px.0[0]] < min_pixels {
+            px.0[0] = 0;
+        }
+    }
+    visible
+}
+
+/// Segments a scene's depth image as an import would and scores it against the scene's own
+/// masks and boxes, counting the objects that show at least `params.min_object` pixels.
+pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
+    let seg = segment(&scene.depth, &scene.camera, &scene.shelf, params);
+    let truth = visible_truth(&scene.masks, params.min_object);
+    let masks = match_masks(&truth, &seg.masks);
+    let boxes = masks
+        .matches
+        .iter()
+        .filter_map(|m| {
+            let truth = scene.object(m.truth)?.box3d?;
+            let found = seg.boxes.get(&m.predicted?)?;
+            Some(BoxScore {
+                truth: m.truth,
+                centre_error: centre_error(&truth, found),
+                angle_error: angle_error(&truth, found),
+                true_class: classify(&truth),
+                found_class: classify(found),
+            })
+        })
+        .collect();
+    SceneScores { masks, boxes }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Luma;
+    use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+    #[test]
+    fn masks_match_one_to_one_by_iou() {
+        let mut truth = LabelImage::new(10, 1);
+        let mut pred = LabelImage::new(10, 1);
+        for x in 0..5 {
+            truth.put_pixel(x, 0, Luma([1]));
+        }
+        for x in 5..10 {
+            truth.put_pixel(x, 0, Luma([2]));
+        }
+        // One prediction covers all of object 1 and one pixel of object 2.
+        for x in 0..6 {
+            pred.put_pixel(x, 0, Luma([7]));
+        }
+        let scores = match_masks(&truth, &pred);
+        assert_eq!(scores.predicted, 1);
+        assert!(!scores.count_right());
+        assert_eq!(scores.matches[0].predicted, Some(7));
+        assert!((scores.matches[0].iou - 5.0 / 6.0).abs() < 1e-12);
+        assert_eq!(scores.matches[1].predicted, None);
+        assert!((scores.mean_iou() - 5.0 / 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn box_angle_ignores_axis_relabelling() {
+        let a = OrientedBox::new(
+            Point3::origin(),
+            Vector3::new(0.1, 0.2, 0.3),
+            UnitQuaternion::identity(),
+        );
+        let quarter = OrientedBox {
+            rotation: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ..a
+        };
+        assert!(angle_error(&a, &quarter) < 1e-9);
+        let tilted = OrientedBox {
+            rotation: UnitQuaternion::from_euler_angles(0.1, 0.0, 0.0),
+            ..a
+        };
+        assert!((angle_error(&a, &tilted) - 0.1).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,209 @@
+//! Oriented bounding boxes by PCA and bounding-box decomposition (paper 003 section 2.2,
+//! eqs. 1-2).
+
+use nalgebra::{Matrix3, Point3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
+
+use crate::scene::OrientedBox;
+
+/// The PCA box of a set of points: axes are the eigenvectors of their covariance, extents the
+/// points' spread along them. None for fewer than three points.
+pub fn pca_box(points: &[Point3<f32>]) -> Option<OrientedBox> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mean = points
+        .iter()
+        .fold(Vector3::<f64>::zeros(), |s, p| s + p.coords.cast::<f64>())
+        / n;
+    let cov = points.iter().fold(Matrix3::<f64>::zeros(), |m, p| {
+        let d = p.coords.cast::<f64>() - mean;
+        m + d * d.transpose()
+    }) / n;
+    let eig = SymmetricEigen::new(cov);
+    // Axes by decreasing spread, made right-handed so they form a rotation.
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let a0 = eig.eigenvectors.column(order[0]).normalize();
+    let a1 = eig.eigenvectors.column(order[1]).normalize();
+    let a2 = a0.cross(&a1).normalize();
+    let axes = Matrix3::from_columns(&[a0, a1, a2]);
+    let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
+    for p in points {
+        let local = axes.transpose() * (p.coords.cast::<f64>() - mean);
+        lo = lo.inf(&local);
+        hi = hi.sup(&local);
+    }
+    let centre = mean + axes * ((lo + hi) * 0.5);
+    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
+    Some(OrientedBox::new(Point3::from(centre), hi - lo, rotation))
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecompositionParams {
+    /// theta of eq. 2: a split is kept only when the children's volume is below this share of the
+    /// parent's.
+    pub threshold: f64,
+    /// Split positions tried along each axis.
+    pub positions: usize,
+    /// Children with fewer points are noise, and the split that makes one is not taken.
+    pub min_points: usize,
+    /// Extents are floored at this many metres when volumes are compared, so that a flat patch
+    /// (a depth camera sees one face of most boxes) does not make every ratio meaningless.
+    pub min_extent: f64,
+    /// Splits deep.
+    pub max_depth: usize,
+}
+
+impl Default for DecompositionParams {
+    fn default() -> Self {
+        Self {
+            threshold: 0.75,
+            positions: 15,
+            min_points: 30,
+            min_extent: 0.04,
+            max_depth: 3,
+        }
+    }
+}
+
+fn volume(b: &OrientedBox, min_extent: f64) -> f64 {
+    b.size.iter().map(|e| e.max(min_extent)).product()
+}
+
+/// The best split of eq. 1: over the PCA box's three axes and evenly spaced positions along each,
+/// the one whose two child boxes have the least total volume, with alpha = (V(C1) + V(C2)) / V(P).
+/// Returns alpha and the two halves as index lists.
+pub fn best_split(
+    points: &[Point3<f32>],
+    params: &DecompositionParams,
+) -> Option<(f64, Vec<usize>, Vec<usize>)> {
+    let parent = pca_box(points)?;
+    let parent_volume = volume(&parent, params.min_extent);
+    let axes = parent.rotation.to_rotation_matrix();
+    let local: Vec<Vector3<f64>> = points
+        .iter()
+        .map(|p| axes.inverse() * (p.coords.cast::<f64>() - parent.center.coords))
+        .collect();
+    let mut best: Option<(f64, usize, f64)> = None;
+    let mut side: Vec<Point3<f32>> = Vec::with_capacity(points.len());
+    let mut other: Vec<Point3<f32>> = Vec::with_capacity(points.len());
+    for axis in 0..3 {
+        let half = parent.size[axis] * 0.5;
+        for k in 1..=params.positions {
+            let cut = -half + parent.size[axis] * k as f64 / (params.positions + 1) as f64;
+            side.clear();
+            other.clear();
+            for (p, l) in points.iter().zip(&local) {
+                if l[axis] < cut {
+                    side.push(*p);
+                } else {
+                    other.push(*p);
+                }
+            }
+            if side.len() < params.min_points || other.len() < params.min_points {
+                continue;
+            }
+            let (Some(a), Some(b)) = (pca_box(&side), pca_box(&other)) else {
+                continue;
+            };
+            let alpha =
+                (volume(&a, params.min_extent) + volume(&b, params.min_extent)) / parent_volume;
+            if best.is_none_or(|(s, _, _)| alpha < s) {
+                best = Some((alpha, axis, cut));
+            }
+        }
+    }
+    let (alpha, axis, cut) = best?;
+    let (mut left, mut right) = (Vec::new(), Vec::new());
+    for (i, l) in local.iter().enumerate() {
+        if l[axis] < cut {
+            left.push(i);
+        } else {
+            right.push(i);
+        }
+    }
+    Some((alpha, left, right))
+}
+
+/// Splits a cluster into parts while a split passes eq. 2's test (alpha below the threshold),
+/// returning index lists into `points`.
+pub fn decompose(points: &[Point3<f32>], params: &DecompositionParams) -> Vec<Vec<usize>> {
+    let mut done = Vec::new();
+    let mut todo = vec![((0..points.len()).collect::<Vec<_>>(), 0usize)];
+    while let Some((members, depth)) = todo.pop() {
+        if depth >= params.max_depth {
+            done.push(members);
+            continue;
+        }
+        let subset: Vec<Point3<f32>> = members.iter().map(|&i| points[i]).collect();
+        match best_split(&subset, params) {
+            Some((alpha, a, b)) if alpha < params.threshold => {
+                todo.push((a.into_iter().map(|i| members[i]).collect(), depth + 1));
+                todo.push((b.into_iter().map(|i| members[i]).collect(), depth + 1));
+            }
+            _ => done.push(members),
+        }
+    }
+    done.sort_by_key(|m| m[0]);
+    done
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn solid(lo: [f32; 3], hi: [f32; 3], step: f32) -> Vec<Point3<f32>> {
+        let mut out = Vec::new();
+        let n = |k: usize| ((hi[k] - lo[k]) / step).round() as usize + 1;
+        for i in 0..n(0) {
+            for j in 0..n(1) {
+                for k in 0..n(2) {
+                    out.push(Point3::new(
+                        lo[0] + i as f32 * step,
+                        lo[1] + j as f32 * step,
+                        lo[2] + k as f32 * step,
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn pca_box_fits_a_rotated_slab() {
+        let rot = Rotation3::from_euler_angles(0.0, 0.0, 0.5f32);
+        let points: Vec<_> = solid([-0.05, -0.02, -0.01], [0.05, 0.02, 0.01], 0.005)
+            .into_iter()
+            .map(|p| rot * p + Vector3::new(0.1, 0.2, 0.3))
+            .collect();
+        let b = pca_box(&points).unwrap();
+        assert!((b.center - Point3::new(0.1, 0.2, 0.3)).norm() < 1e-5);
+        assert!(
+            (b.size - Vector3::new(0.1, 0.04, 0.02)).norm() < 1e-5,
+            "{:?}",
+            b.size
+        );
+        let long = b.rotation * Vector3::x();
+        assert!(
+            long.dot(&Vector3::new(0.5f64.cos(), 0.5f64.sin(), 0.0))
+                .abs()
+                > 0.9999
+        );
+    }
+
+    #[test]
+    fn an_l_shape_splits_in_two_and_a_box_does_not() {
+        let mut l = solid([0.0, 0.0, 0.0], [0.2, 0.04, 0.04], 0.005);
+        l.extend(solid([0.0, 0.0, 0.045], [0.04, 0.04, 0.2], 0.005));
+        let parts = decompose(&l, &DecompositionParams::default());
+        assert_eq!(
+            parts.len(),
+            2,
+            "{:?}",
+            parts.iter().map(Vec::len).collect::<Vec<_>>()
+        );
+        let single = solid([0.0, 0.0, 0.0], [0.1, 0.06, 0.04], 0.005);
+        assert_eq!(decompose(&single, &DecompositionParams::default()).len(), 1);
+    }
+}

@@ -1,0 +1,888 @@
+//! Objects out of a depth image: the pipeline of paper 003 section 2.1 (pass-through, voxel grid,
+//! RANSAC removal of the shelf's planes, Euclidean clustering, bounding-box decomposition), and
+//! the alternative of paper 000 IV-B, depth region growing under a smoothness constraint.
+//!
+//! The depth image is organized, so the per-pixel passes (smoothing, normals, region growing,
+//! painting labels back) walk the pixel grid; the unorganized steps (voxels, RANSAC, k-d tree
+//! clustering, PCA) run on the cloud.
+
+use std::collections::{BTreeMap, HashMap};
+
+use image::Luma;
+use nalgebra::{Point3, Vector3};
+
+use super::cloud::{self, Bounds};
+use super::cluster::euclidean_clusters;
+use super::obb::{DecompositionParams, decompose, pca_box};
+use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
+use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, Shelf};
+
+/// Which way clusters are found once the shelf is gone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Pixel-grid region growing under a smoothness constraint, then surface patches that meet
+    /// at a convex edge joined into one object (paper 000 IV-B). Separates touching objects.
+    RegionGrowing,
+    /// Euclidean clustering of the voxel cloud with a k-d tree, clusters split by bounding-box
+    /// decomposition (paper 003).
+    Euclidean,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::RegionGrowing => "region-growing",
+            Method::Euclidean => "euclidean",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "region-growing" => Ok(Method::RegionGrowing),
+            "euclidean" => Ok(Method::Euclidean),
+            other => Err(format!(
+                "unknown segmentation method '{other}' (expected region-growing or euclidean)"
+            )),
+        }
+    }
+}
+
+/// Every knob of the segmentation, in metres and radians. The defaults work on Cairn's sample
+/// scenes and on generated scenes under the Kinect-class noise model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentParams {
+    pub method: Method,
+    /// Pass-through: points farther than this outside the shelf compartment are dropped.
+    pub margin: f32,
+    /// Side of a voxel for down-sampling.
+    pub voxel: f32,
+    /// The RANSAC search for the shelf's floor, walls and top.
+    pub planes: ShelfPlaneParams,
+    /// A pixel within this distance of a shelf plane belongs to the shelf...
+    pub plane_distance: f32,
+    /// ...unless its surface normal is more than this far from the plane's: the bottom rows of a
+    /// box's front face are as close to the floor as the floor in front of it.
+    pub plane_normal_angle: f32,
+    /// Half-width (pixels) of the window the depth is smoothed over before normals are taken.
+    pub smoothing_radius: u32,
+    /// Depths further apart than this are not averaged together by the smoothing.
+    pub smoothing_jump: f32,
+    /// Half the baseline (pixels) of the central differences that give normals.
+    pub normal_radius: u32,
+    /// Neighbouring pixels are on one surface when their points are closer than
+    /// `continuity + continuity_per_pixel * footprint`, the footprint being one pixel's width
+    /// at that depth: steep surfaces spread their points apart.
+    pub continuity: f32,
+    pub continuity_per_pixel: f32,
+    /// Neighbouring pixels farther apart than this are never one surface, however well their
+    /// planes agree.
+    pub max_gap: f32,
+    /// Region growing: a pixel joins a region when its normal is within this angle of the
+    /// region's mean normal.
+    pub smoothness: f32,
+    /// Regions smaller than this (pixels) join the neighbour they share most border with.
+    pub min_patch: usize,
+    /// Two patches meeting at an edge are one object when the edge is convex by at least this
+    /// much (cosine-like score in [-1, 1]).
+    pub convexity: f32,
+    /// Patches whose mean normals differ by less than this (length of their difference) are two
+    /// pieces of one surface and join. Off (0) by default: two boxes stacked flush show one
+    /// plane, and on generated scenes joining parallel patches merged such stacks more often than
+    /// it mended faces that noise had split (mean IoU 0.83 with 0.2, 0.86 with 0).
+    pub parallel: f32,
+    /// Border pixels two patches need to share before their edge is judged.
+    pub min_border: usize,
+    /// Euclidean clustering: the distance below which voxels are neighbours.
+    pub cluster_tolerance: f32,
+    /// Euclidean clustering: the fewest voxels a cluster keeps.
+    pub min_cluster_voxels: usize,
+    pub decomposition: DecompositionParams,
+    /// Objects with fewer pixels are dropped.
+    pub min_object: usize,
+    /// Pieces nowhere this many pixels wide (across and down) join the object they border most.
+    pub sliver_width: usize,
+    /// Passes that give a pixel with no return the label most of its neighbours have.
+    pub fill_passes: usize,
+    /// Imported boxes thinner than this along the viewing direction are extended away from the
+    /// camera: a camera sees the front of a box, not its depth.
+    pub min_thickness: f32,
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        Self {
+            method: Method::RegionGrowing,
+            margin: 0.02,
+            voxel: 0.004,
+            planes: ShelfPlaneParams::default(),
+            plane_distance: 0.006,
+            plane_normal_angle: 40f32.to_radians(),
+            smoothing_radius: 2,
+            smoothing_jump: 0.01,
+            normal_radius: 2,
+            continuity: 0.004,
+            continuity_per_pixel: 5.0,
+            max_gap: 0.03,
+            smoothness: 20f32.to_radians(),
+            min_patch: 250,
+            convexity: 0.15,
+            parallel: 0.0,
+            min_border: 6,
+            cluster_tolerance: 0.009,
+            min_cluster_voxels: 15,
+            decomposition: DecompositionParams::default(),
+            min_object: 80,
+            sliver_width: 7,
+            fill_passes: 2,
+            min_thickness: 0.02,
+        }
+    }
+}
+
+/// What segmentation found.
+#[derive(Debug, Clone)]
+pub struct Segmentation {
+    /// Instance masks, ids 1..=n, numbered left to right by mask centroid.
+    pub masks: LabelImage,
+    /// The oriented box of each object, world frame.
+    pub boxes: BTreeMap<ObjectId, OrientedBox>,
+    /// The shelf surfaces that were found and removed.
+    pub planes: Vec<FoundPlane>,
+}
+
+const NONE: u32 = u32::MAX;
+
+/// The organized view of a frame: a smoothed point and a normal for every pixel with a return.
+struct Organized {
+    width: usize,
+    height: usize,
+    /// World point per pixel; NaN where there is no return.
+    points: Vec<Point3<f32>>,
+    /// Unit normal facing the camera; zero where unknown.
+    normals: Vec<Vector3<f32>>,
+    /// Metres per pixel at each pixel's depth.
+    footprint: Vec<f32>,
+}
+
+impl Organized {
+    fn valid(&self, i: usize) -> bool {
+        !self.points[i].x.is_nan()
+    }
+
+    /// Whether neighbouring pixels lie on one surface. Each point must lie near the other's
+    /// tangent plane: a face seen at a grazing angle spreads its pixels' points far apart but
+    /// keeps them in its plane, while across a depth jump the nearer surface's plane is missed
+    /// by the whole jump. Without a normal, plain distance decides.
+    fn continuous(&self, i: usize, j: usize, params: &SegmentParams) -> bool {
+        let limit = params.continuity + params.continuity_per_pixel * self.footprint[i];
+        let d = self.points[j] - self.points[i];
+        let (ni, nj) = (self.normals[i], self.normals[j]);
+        if ni == Vector3::zeros() || nj == Vector3::zeros() {
+            return d.norm_squared() <= limit * limit;
+        }
+        d.norm() <= params.max_gap && ni.dot(&d).abs() <= limit && nj.dot(&d).abs() <= limit
+    }
+}
+
+fn smooth_depth(depth: &DepthImage, radius: u32, jump: f32) -> Vec<f32> {
+    let (w, h) = (depth.width() as i64, depth.height() as i64);
+    let raw = depth.as_raw();
+    let r = i64::from(radius);
+    let mut out = vec![0.0f32; raw.len()];
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            let d0 = raw[i];
+            if d0 <= 0.0 {
+                continue;
+            }
+            let (mut sum, mut n) = (0.0f32, 0u32);
+            for yy in (y - r).max(0)..=(y + r).min(h - 1) {
+                for xx in (x - r).max(0)..=(x + r).min(w - 1) {
+                    let d = raw[(yy * w + xx) as usize];
+                    if d > 0.0 && (d - d0).abs() < jump {
+                        sum += d;
+                        n += 1;
+                    }
+                }
+            }
+            out[i] = sum / n as f32;
+        }
+    }
+    out
+}
+
+fn organize(depth: &DepthImage, camera: &Camera, params: &SegmentParams) -> Organized {
+    let (w, h) = (depth.width() as usize, depth.height() as usize);
+    let smoothed = smooth_depth(depth, params.smoothing_radius, params.smoothing_jump);
+    let k = camera.intrinsics;
+    let rot = camera
+        .pose
+        .rotation
+        .to_rotation_matrix()
+        .into_inner()
+        .cast::<f32>();
+    let t = camera.pose.translation.vector.cast::<f32>();
+    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let nan = Point3::new(f32::NAN, f32::NAN, f32::NAN);
+    let mut points = vec![nan; w * h];
+    let mut footprint = vec![0.0; w * h];
+    for (i, &z) in smoothed.iter().enumerate() {
+        if z > 0.0 && z.is_finite() {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            let p = Vector3::new((x - cx) / fx * z, (y - cy) / fy * z, z);
+            points[i] = Point3::from(rot * p + t);
+            footprint[i] = z / fx;
+        }
+    }
+    let eye = Point3::from(t);
+    let r = params.normal_radius as usize;
+    let mut normals = vec![Vector3::zeros(); w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if points[i].x.is_nan() {
+                continue;
+            }
+            // Central differences where both sides have a return, one-sided otherwise.
+            let pick = |a: Option<usize>, b: Option<usize>| -> Option<Vector3<f32>> {
+                let ok = |j: &usize| !points[*j].x.is_nan();
+                match (a.filter(ok), b.filter(ok)) {
+                    (Some(a), Some(b)) => Some(points[b] - points[a]),
+                    (Some(a), None) => Some(points[i] - points[a]),
+                    (None, Some(b)) => Some(points[b] - points[i]),
+                    (None, None) => None,
+                }
+            };
+            let du = pick(
+                x.checked_sub(r).map(|xx| y * w + xx),
+                (x + r < w).then(|| y * w + x + r),
+            );
+            let dv = pick(
+                y.checked_sub(r).map(|yy| yy * w + x),
+                (y + r < h).then(|| (y + r) * w + x),
+            );
+            if let (Some(du), Some(dv)) = (du, dv) {
+                let n = du.cross(&dv);
+                let len = n.norm();
+                if len > 0.0 {
+                    let n = n / len;
+                    normals[i] = if n.dot(&(eye - points[i])) < 0.0 {
+                        -n
+                    } else {
+                        n
+                    };
+                }
+            }
+        }
+    }
+    Organized {
+        width: w,
+        height: h,
+        points,
+        normals,
+        footprint,
+    }
+}
+
+/// Segments a depth frame seen by `camera` into objects in `shelf`.
+pub fn segment(
+    depth: &DepthImage,
+    camera: &Camera,
+    shelf: &Shelf,
+    params: &SegmentParams,
+) -> Segmentation {
+    let frame = organize(depth, camera, params);
+    let m = params.margin;
+    let bounds = Bounds {
+        min: Point3::new(-m, -m, -m),
+        max: Point3::new(
+            shelf.width as f32 + m,
+            shelf.depth as f32 + m,
+            shelf.height as f32 + m,
+        ),
+    };
+    // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
+    let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
+    let voxels = cloud::voxel_down_sample(&raw_cloud.points, params.voxel);
+    let expected = shelf_planes(shelf.width as f32, shelf.depth as f32, shelf.height as f32);
+    let planes = find_shelf_planes(&voxels.centroids, &expected, &params.planes);
+
+    let cos_plane = params.plane_normal_angle.cos();
+    let foreground: Vec<bool> = (0..frame.points.len())
+        .map(|i| {
+            let p = &frame.points[i];
+            if !frame.valid(i) || !bounds.contains(p) {
+                return false;
+            }
+            let n = frame.normals[i];
+            !planes.iter().any(|f| {
+                let d = f.plane.signed_distance(p);
+                // Behind a wall is outside the compartment; on it is the wall itself unless the
+                // surface there faces another way.
+                d < -params.plane_distance
+                    || (d.abs() <= params.plane_distance
+                        && (n == Vector3::zeros() || n.dot(&f.plane.normal) >= cos_plane))
+            })
+        })
+        .collect();
+
+    let labels = match params.method {
+        Method::RegionGrowing => region_growing(&frame, &foreground, params),
+        Method::Euclidean => euclidean(&frame, &foreground, params),
+    };
+    let mut labels = labels;
+    absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
+    let (w, h) = (frame.width as u32, frame.height as u32);
+    let mut masks = relabel(&labels, w, h, params.min_object);
+    fill_holes(&mut masks, depth, params.fill_passes);
+    let boxes = object_boxes(&masks, &frame, camera, shelf, params);
+    Segmentation {
+        masks,
+        boxes,
+        planes,
+    }
+}
+
+struct UnionFind {
+    parent: Vec<u32>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+        }
+    }
+
+    fn find(&mut self, mut a: u32) -> u32 {
+        while self.parent[a as usize] != a {
+            let up = self.parent[self.parent[a as usize] as usize];
+            self.parent[a as usize] = up;
+            a = up;
+        }
+        a
+    }
+
+    fn union(&mut self, a: u32, b: u32) {
+        let (a, b) = (self.find(a), self.find(b));
+        if a != b {
+            // The smaller root wins, which keeps the result independent of the merge order.
+            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+            self.parent[hi as usize] = lo;
+        }
+    }
+}
+
+/// Neighbours right and below, so that every 4-neighbour pair is visited once.
+fn forward_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % w, i / w);
+    [(x + 1 < w).then_some(i + 1), (y + 1 < h).then_some(i + w)]
+        .into_iter()
+        .flatten()
+}
+
+fn four_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % w, i / w);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < w).then_some(i + 1),
+        (y > 0).then(|| i - w),
+        (y + 1 < h).then_some(i + w),
+    ]
+    .into_iter()
+    .flatten()
+}
+
+/// Region growing: seeds in order of flatness, each region growing over continuous neighbours
+/// whose normal stays within `smoothness` of the region's mean normal (comparing with the mean,
+/// not the neighbour, keeps a rounded edge from chaining two faces together). Then small regions
+/// join a neighbour, and patches meeting at convex edges join into objects.
+fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams) -> Vec<u32> {
+    let (w, h) = (frame.width, frame.height);
+    let n = w * h;
+    // Flatness: how far a pixel's normal is from its neighbours'. Bucketed, so seeds sort in
+    // linear time.
+    const BUCKETS: usize = 64;
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); BUCKETS];
+    for i in 0..n {
+        if !foreground[i] || frame.normals[i] == Vector3::zeros() {
+            continue;
+        }
+        let (mut spread, mut k) = (0.0f32, 0);
+        for j in four_neighbours(i, w, h) {
+            if foreground[j] && frame.normals[j] != Vector3::zeros() {
+                spread += 1.0 - frame.normals[i].dot(&frame.normals[j]);
+                k += 1;
+            }
+        }
+        let score = if k == 0 { 1.0 } else { spread / k as f32 };
+        let b = ((score * 50.0).sqrt() * BUCKETS as f32) as usize;
+        buckets[b.min(BUCKETS - 1)].push(i as u32);
+    }
+    let cos_smooth = params.smoothness.cos();
+    let mut region = vec![NONE; n];
+    let mut regions: Vec<usize> = Vec::new(); // pixel count per region
+    let mut queue: Vec<usize> = Vec::new();
+    for seed in buckets.iter().flatten().map(|&s| s as usize) {
+        if region[seed] != NONE {
+            continue;
+        }
+        let id = regions.len() as u32;
+        region[seed] = id;
+        let mut sum = frame.normals[seed];
+        queue.clear();
+        queue.push(seed);
+        let mut head = 0;
+        while head < queue.len() {
+            let i = queue[head];
+            head += 1;
+            let mean = sum.normalize();
+            for j in four_neighbours(i, w, h) {
+                if region[j] != NONE || !foreground[j] || frame.normals[j] == Vector3::zeros() {
+                    continue;
+                }
+                if frame.continuous(i, j, params) && frame.normals[j].dot(&mean) >= cos_smooth {
+                    region[j] = id;
+                    sum += frame.normals[j];
+                    queue.push(j);
+                }
+            }
+        }
+        regions.push(queue.len());
+    }
+    // Foreground pixels without a normal take a continuous neighbour's region.
+    for _ in 0..2 {
+        for i in 0..n {
+            if foreground[i]
+                && region[i] == NONE
+                && let Some(j) = four_neighbours(i, w, h)
+                    .find(|&j| region[j] != NONE && frame.continuous(i, j, params))
+            {
+                region[i] = region[j];
+                regions[region[j] as usize] += 1;
+            }
+        }
+    }
+
+    // Borders between regions over continuous pixel pairs.
+    let mut borders: HashMap<(u32, u32), usize> = HashMap::new();
+    for i in 0..n {
+        let a = region[i];
+        if a == NONE {
+            continue;
+        }
+        for j in forward_neighbours(i, w, h) {
+            let b = region[j];
+            if b != NONE && b != a && frame.continuous(i, j, params) {
+                *borders.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+    }
+    let count = regions.len();
+    let mut uf = UnionFind::new(count);
+    // Small regions (rounded edges, noise) join the neighbour they share the longest border
+    // with, smallest first, so that a run of small pieces ends up in the large patch beside it.
+    let mut adjacent: Vec<Vec<(u32, usize)>> = vec![Vec::new(); count];
+    for (&(a, b), &len) in &borders {
+        adjacent[a as usize].push((b, len));
+        adjacent[b as usize].push((a, len));
+    }
+    for list in &mut adjacent {
+        list.sort_unstable_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(&y.0)));
+    }
+    let mut size = regions.clone();
+    let mut small: Vec<u32> = (0..count as u32)
+        .filter(|&r| regions[r as usize] < params.min_patch)
+        .collect();
+    small.sort_unstable_by_key(|&r| (regions[r as usize], r));
+    for r in small {
+        let root = uf.find(r);
+        if size[root as usize] >= params.min_patch {
+            continue;
+        }
+        let target = adjacent[r as usize]
+            .iter()
+            .map(|&(n, _)| uf.find(n))
+            .find(|&n| n != root);
+        if let Some(other) = target {
+            let total = size[root as usize] + size[other as usize];
+            uf.union(root, other);
+            size[uf.find(root) as usize] = total;
+        }
+    }
+    // Patches are the regions after absorption: a face that noise broke into small pieces is
+    // one patch now, and is judged by its whole centroid, normal and border.
+    let patch: Vec<u32> = (0..count as u32).map(|r| uf.find(r)).collect();
+    let mut stats = vec![(Vector3::<f32>::zeros(), Vector3::<f32>::zeros(), 0usize); count];
+    for i in 0..n {
+        if region[i] != NONE && frame.normals[i] != Vector3::zeros() {
+            let s = &mut stats[patch[region[i] as usize] as usize];
+            s.0 += frame.points[i].coords;
+            s.1 += frame.normals[i];
+            s.2 += 1;
+        }
+    }
+    let mut patch_borders: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    for (&(a, b), &len) in &borders {
+        let (pa, pb) = (patch[a as usize], patch[b as usize]);
+        if pa != pb {
+            *patch_borders.entry((pa.min(pb), pa.max(pb))).or_default() += len;
+        }
+    }
+    for ((a, b), len) in patch_borders {
+        let (sa, sb) = (stats[a as usize], stats[b as usize]);
+        if size[a as usize] < params.min_patch
+            || size[b as usize] < params.min_patch
+            || len < params.min_border
+            || sa.2 == 0
+            || sb.2 == 0
+        {
+            continue;
+        }
+        let (ca, na) = (sa.0 / sa.2 as f32, sa.1.normalize());
+        let (cb, nb) = (sb.0 / sb.2 as f32, sb.1.normalize());
+        if convexity(&ca, &na, &cb, &nb, params.parallel) >= params.convexity {
+            uf.union(a, b);
+        }
+    }
+    region
+        .iter()
+        .map(|&r| if r == NONE { NONE } else { uf.find(r) })
+        .collect()
+}
+
+/// How convex the edge between two surface patches is, from their centroids and outward
+/// normals: positive for the faces of one box, negative where one object rests on or stands in
+/// front of another; near zero for patches that are almost parallel, which the caller's
+/// threshold then decides by its sign.
+fn convexity(
+    ca: &Vector3<f32>,
+    na: &Vector3<f32>,
+    cb: &Vector3<f32>,
+    nb: &Vector3<f32>,
+    parallel: f32,
+) -> f32 {
+    let dn = na - nb;
+    let dc = ca - cb;
+    let scale = dn.norm() * dc.norm();
+    if dn.norm() < parallel {
+        // Nearly parallel: two pieces of one surface split by noise.
+        return 1.0;
+    }
+    if scale <= 0.0 {
+        return 0.0;
+    }
+    dn.dot(&dc) / scale
+}
+
+/// Euclidean clustering of the foreground's voxels, each cluster split by bounding-box
+/// decomposition; labels painted back onto the pixels through their voxels.
+fn euclidean(frame: &Organized, foreground: &[bool], params: &SegmentParams) -> Vec<u32> {
+    let pixels: Vec<usize> = (0..foreground.len()).filter(|&i| foreground[i]).collect();
+    let points: Vec<Point3<f32>> = pixels.iter().map(|&i| frame.points[i]).collect();
+    let voxels = cloud::voxel_down_sample(&points, params.voxel);
+    let clusters = euclidean_clusters(
+        &voxels.centroids,
+        params.cluster_tolerance,
+        params.min_cluster_voxels,
+    );
+    let mut voxel_label = vec![NONE; voxels.centroids.len()];
+    let mut next = 0u32;
+    for cluster in clusters {
+        let members: Vec<Point3<f32>> = cluster.iter().map(|&v| voxels.centroids[v]).collect();
+        for part in decompose(&members, &params.decomposition) {
+            for k in part {
+                voxel_label[cluster[k]] = next;
+            }
+            next += 1;
+        }
+    }
+    let mut labels = vec![NONE; foreground.len()];
+    for (k, &i) in pixels.iter().enumerate() {
+        labels[i] = voxel_label[voxels.of_point[k] as usize];
+    }
+    labels
+}
+
+/// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
+/// longest border with: the side of a box seen edge-on and the rim of its top, whose normals
+/// are too mixed for region growing to attach them, are slivers; an object is not.
+fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
+    if width <= 1 {
+        return;
+    }
+    let reach = (width / 2) as u32;
+    let n = w * h;
+    // Run lengths of equal labels towards each side, not counting the pixel itself.
+    let mut left = vec![0u32; n];
+    let mut up = vec![0u32; n];
+    for i in 0..n {
+        let (x, y) = (i % w, i / w);
+        if x > 0 && labels[i - 1] == labels[i] {
+            left[i] = left[i - 1] + 1;
+        }
+        if y > 0 && labels[i - w] == labels[i] {
+            up[i] = up[i - w] + 1;
+        }
+    }
+    let mut right = vec![0u32; n];
+    let mut down = vec![0u32; n];
+    for i in (0..n).rev() {
+        let (x, y) = (i % w, i / w);
+        if x + 1 < w && labels[i + 1] == labels[i] {
+            right[i] = right[i + 1] + 1;
+        }
+        if y + 1 < h && labels[i + w] == labels[i] {
+            down[i] = down[i + w] + 1;
+        }
+    }
+    let mut solid: HashMap<u32, bool> = HashMap::new();
+    for i in 0..n {
+        if labels[i] == NONE {
+            continue;
+        }
+        let core = left[i].min(right[i]).min(up[i]).min(down[i]) >= reach;
+        *solid.entry(labels[i]).or_default() |= core;
+    }
+    let mut borders: HashMap<u32, HashMap<u32, usize>> = HashMap::new();
+    for i in 0..n {
+        let a = labels[i];
+        if a == NONE || solid[&a] {
+            continue;
+        }
+        for j in four_neighbours(i, w, h) {
+            let b = labels[j];
+            if b != NONE && b != a && solid[&b] {
+                *borders.entry(a).or_default().entry(b).or_default() += 1;
+            }
+        }
+    }
+    let target: HashMap<u32, u32> = borders
+        .into_iter()
+        .filter_map(|(a, counts)| {
+            let best = counts
+                .into_iter()
+                .max_by_key(|&(b, len)| (len, std::cmp::Reverse(b)))?;
+            Some((a, best.0))
+        })
+        .collect();
+    for l in labels.iter_mut() {
+        if let Some(&t) = target.get(l) {
+            *l = t;
+        }
+    }
+}
+
+/// Final ids 1..=n for the labels that cover at least `min_pixels`, left to right by centroid.
+fn relabel(labels: &[u32], width: u32, height: u32, min_pixels: usize) -> LabelImage {
+    let mut stats: HashMap<u32, (usize, f64)> = HashMap::new();
+    for (i, &l) in labels.iter().enumerate() {
+        if l != NONE {
+            let e = stats.entry(l).or_default();
+            e.0 += 1;
+            e.1 += (i % width as usize) as f64;
+        }
+    }
+    let mut kept: Vec<(f64, u32)> = stats
+        .into_iter()
+        .filter(|(_, (n, _))| *n >= min_pixels)
+        .map(|(l, (n, sx))| (sx / n as f64, l))
+        .collect();
+    kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    kept.truncate(usize::from(ObjectId::MAX));
+    let ids: HashMap<u32, ObjectId> = kept
+        .iter()
+        .enumerate()
+        .map(|(k, &(_, l))| (l, (k + 1) as ObjectId))
+        .collect();
+    LabelImage::from_fn(width, height, |x, y| {
+        let l = labels[(y * width + x) as usize];
+        Luma([ids.get(&l).copied().unwrap_or(0)])
+    })
+}
+
+/// Pixels with no return (a sensor's holes at depth edges) take the label that most of their
+/// eight neighbours carry, when at least three agree.
+fn fill_holes(masks: &mut LabelImage, depth: &DepthImage, passes: usize) {
+    let (w, h) = masks.dimensions();
+    for _ in 0..passes {
+        let before = masks.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if depth.get_pixel(x, y).0[0] > 0.0 || before.get_pixel(x, y).0[0] != 0 {
+                    continue;
+                }
+                let mut votes: [(ObjectId, u8); 8] = [(0, 0); 8];
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (xx, yy) = (i64::from(x) + dx, i64::from(y) + dy);
+                        if (dx, dy) == (0, 0)
+                            || xx < 0
+                            || yy < 0
+                            || xx >= i64::from(w)
+                            || yy >= i64::from(h)
+                        {
+                            continue;
+                        }
+                        let id = before.get_pixel(xx as u32, yy as u32).0[0];
+                        if id == 0 {
+                            continue;
+                        }
+                        if let Some(v) = votes.iter_mut().find(|v| v.0 == id || v.1 == 0) {
+                            v.0 = id;
+                            v.1 += 1;
+                        }
+                    }
+                }
+                if let Some(&(id, n)) = votes.iter().max_by_key(|v| (v.1, std::cmp::Reverse(v.0)))
+                    && n >= 3
+                {
+                    masks.put_pixel(x, y, Luma([id]));
+                }
+            }
+        }
+    }
+}
+
+/// The PCA box of each object's points, thickened away from the camera when the camera saw
+/// only its front.
+fn object_boxes(
+    masks: &LabelImage,
+    frame: &Organized,
+    camera: &Camera,
+    shelf: &Shelf,
+    params: &SegmentParams,
+) -> BTreeMap<ObjectId, OrientedBox> {
+    let mut points: BTreeMap<ObjectId, Vec<Point3<f32>>> = BTreeMap::new();
+    for (i, px) in masks.as_raw().iter().enumerate() {
+        if *px != 0 && frame.valid(i) {
+            points.entry(*px).or_default().push(frame.points[i]);
+        }
+    }
+    let eye = camera.position();
+    points
+        .into_iter()
+        .filter_map(|(id, pts)| {
+            let even = cloud::voxel_down_sample(&pts, params.voxel).centroids;
+            let b = pca_box(if even.len() >= 3 { &even } else { &pts })?;
+            let b = thicken(b, &eye, shelf, params.min_thickness as f64);
+            // A mask along one pixel row or column has a flat PCA box; a box needs volume.
+            let floor = f64::from(params.voxel);
+            let size = b.size.map(|e| e.max(floor));
+            Some((id, OrientedBox::new(b.center, size, b.rotation)))
+        })
+        .collect()
+}
+
+/// A depth camera sees a box's front; its extent along the viewing direction is unknown. A box
+/// thinner than `min` along the axis nearest the view is grown away from the camera to the
+/// smaller of its other two extents (the guess that it is about as deep as it is narrow), but
+/// not through the shelf's back wall.
+fn thicken(b: OrientedBox, eye: &Point3<f64>, shelf: &Shelf, min: f64) -> OrientedBox {
+    let view = (b.center - eye).normalize();
+    let axes = b.rotation.to_rotation_matrix();
+    let k = (0..3)
+        .max_by(|&a, &c| {
+            let da = axes.matrix().column(a).dot(&view).abs();
+            let dc = axes.matrix().column(c).dot(&view).abs();
+            da.total_cmp(&dc)
+        })
+        .expect("three axes");
+    if b.size[k] >= min {
+        return b;
+    }
+    let others: Vec<f64> = (0..3).filter(|&a| a != k).map(|a| b.size[a]).collect();
+    let axis: Vector3<f64> = axes.matrix().column(k).into_owned();
+    let away = if axis.dot(&view) < 0.0 { -axis } else { axis };
+    let front = b.center - away * (b.size[k] * 0.5);
+    let room = if away.y > 1e-6 {
+        (shelf.depth - front.y) / away.y
+    } else {
+        f64::INFINITY
+    };
+    let depth = others[0].min(others[1]).min(room).max(b.size[k]);
+    let mut size = b.size;
+    size[k] = depth;
+    OrientedBox::new(front + away * (depth * 0.5), size, b.rotation)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{NoiseModel, render_noisy};
+    use crate::scene::rotation_from_euler_xyz_degrees;
+
+    fn scene_of(
+        boxes: &[(ObjectId, [f64; 3], [f64; 3])],
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 320, 240);
+        let boxes: Vec<(ObjectId, OrientedBox)> = boxes
+            .iter()
+            .map(|&(id, c, s)| {
+                (
+                    id,
+                    OrientedBox::new(
+                        Point3::from(c),
+                        Vector3::from(s),
+                        rotation_from_euler_xyz_degrees([0.0; 3]),
+                    ),
+                )
+            })
+            .collect();
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        (camera, shelf, view.depth, view.masks)
+    }
+
+    #[test]
+    fn a_box_on_another_is_two_objects_by_both_methods() {
+        let (camera, shelf, depth, truth) = scene_of(&[
+            (1, [0.16, 0.12, 0.04], [0.16, 0.10, 0.08]),
+            (2, [0.15, 0.15, 0.115], [0.10, 0.07, 0.07]),
+        ]);
+        for method in [Method::RegionGrowing, Method::Euclidean] {
+            let params = SegmentParams {
+                method,
+                ..SegmentParams::default()
+            };
+            let seg = segment(&depth, &camera, &shelf, &params);
+            let scores = super::super::evaluate::match_masks(&truth, &seg.masks);
+            assert_eq!(scores.predicted, 2, "{method:?}");
+            assert!(scores.mean_iou() > 0.85, "{method:?}: {scores:?}");
+            assert!(seg.planes.iter().any(|p| p.name == "floor"));
+            assert!(seg.planes.iter().any(|p| p.name == "back"));
+        }
+    }
+
+    #[test]
+    fn slivers_join_the_object_they_border_and_objects_stay() {
+        // A 20 x 20 face (label 1), a 3 px strip beside it (label 2), and apart from both a
+        // second 10 x 10 object (label 3), which is small but solid.
+        let (w, h) = (40, 20);
+        let mut labels = vec![NONE; w * h];
+        for y in 0..20 {
+            for x in 0..20 {
+                labels[y * w + x] = 1;
+            }
+            for x in 20..23 {
+                labels[y * w + x] = 2;
+            }
+        }
+        for y in 5..15 {
+            for x in 28..38 {
+                labels[y * w + x] = 3;
+            }
+        }
+        absorb_slivers(&mut labels, w, h, 7);
+        assert!(labels[5 * w + 21] == 1, "the strip joins the face");
+        assert!(
+            labels[10 * w + 30] == 3,
+            "a small solid object keeps its label"
+        );
+        assert!(!labels.contains(&2));
+    }
+}

@@ -1,0 +1,173 @@
+//! `cairn import`: a recorded depth image in, an ordinary scene folder out.
+
+use std::path::Path;
+
+use crate::{cairn_err, cairn_ok, inspect, root};
+
+fn copy_depth(scene: &str, to: &Path) -> String {
+    let from = root().join("scenes").join(scene);
+    std::fs::copy(from.join("depth.png"), to.join("depth.png")).unwrap();
+    std::fs::copy(from.join("rgb.png"), to.join("rgb.png")).unwrap();
+    to.join("depth.png").to_str().unwrap().to_string()
+}
+
+#[test]
+fn an_imported_depth_image_is_a_scene_the_rest_of_cairn_works_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let depth = copy_depth("shelved-2", tmp.path());
+    let rgb = tmp.path().join("rgb.png");
+    let out = tmp.path().join("imported");
+    let text = cairn_ok(&[
+        "import",
+        &depth,
+        "--colour",
+        rgb.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // No intrinsics were given: the default set-up is assumed, and the user is told.
+    assert!(
+        doc["warnings"][0]
+            .as_str()
+            .unwrap()
+            .contains("no --intrinsics"),
+        "{doc}"
+    );
+    let planes: Vec<&str> = doc["shelf_planes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap())
+        .collect();
+    assert!(
+        planes.contains(&"floor") && planes.contains(&"back"),
+        "{planes:?}"
+    );
+
+    let truth = inspect(&root().join("scenes/shelved-2"));
+    let found = inspect(&out);
+    assert_eq!(
+        found["objects"].as_array().unwrap().len(),
+        truth["objects"].as_array().unwrap().len(),
+        "{found}"
+    );
+    assert!(found["objects"][0]["box3d"].is_object());
+    assert!(out.join("rgb.png").exists());
+
+    // Downstream commands take it as they take any scene.
+    let o = out.to_str().unwrap();
+    let support = cairn_ok(&["support", o, "--predictor", "geometric", "--json"]);
+    let support: serde_json::Value = serde_json::from_str(&support).unwrap();
+    assert_eq!(
+        support["order"].as_array().unwrap().len(),
+        truth["objects"].as_array().unwrap().len()
+    );
+    let plan = tmp.path().join("plan.json");
+    cairn_ok(&[
+        "plan",
+        o,
+        "--task",
+        "clear",
+        "--planner",
+        "height-order",
+        "--out",
+        plan.to_str().unwrap(),
+    ]);
+    cairn_ok(&[
+        "candidates",
+        o,
+        "--size",
+        "60x80",
+        "--margin",
+        "10",
+        "--json",
+    ]);
+}
+
+#[test]
+fn bad_depth_images_get_errors_that_name_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+
+    let rgb = root().join("scenes/single-box/rgb.png");
+    let err = cairn_err(&["import", rgb.to_str().unwrap(), "--out", o]);
+    assert!(
+        err.contains("rgb.png: pixels:") && err.contains("grey"),
+        "{err}"
+    );
+
+    let grey = tmp.path().join("grey.png");
+    image::GrayImage::from_pixel(8, 8, image::Luma([128]))
+        .save(&grey)
+        .unwrap();
+    let err = cairn_err(&["import", grey.to_str().unwrap(), "--out", o]);
+    assert!(err.contains("grey.png") && err.contains("--near"), "{err}");
+
+    let truncated = tmp.path().join("cut.png");
+    let bytes = std::fs::read(root().join("scenes/single-box/depth.png")).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let err = cairn_err(&["import", truncated.to_str().unwrap(), "--out", o]);
+    assert!(err.contains("cut.png"), "{err}");
+
+    let depth = copy_depth("single-box", tmp.path());
+    let cam = tmp.path().join("cam.json");
+    std::fs::write(
+        &cam,
+        r#"{"width": 320, "height": 240, "fx": 300, "fy": 300, "cx": 160, "cy": 120}"#,
+    )
+    .unwrap();
+    let err = cairn_err(&[
+        "import",
+        &depth,
+        "--intrinsics",
+        cam.to_str().unwrap(),
+        "--out",
+        o,
+    ]);
+    assert!(
+        err.contains("cam.json: width:") && err.contains("640 x 480"),
+        "{err}"
+    );
+
+    let bag = tmp.path().join("empty.mcap");
+    std::fs::write(&bag, b"not an mcap file at all").unwrap();
+    let err = cairn_err(&["import", bag.to_str().unwrap(), "--out", o]);
+    assert!(err.contains("empty.mcap") && err.contains("MCAP"), "{err}");
+    assert!(!out.exists(), "nothing is written for a failed import");
+}
+
+#[test]
+fn eight_bit_depth_with_a_range_imports() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The form shelf datasets publish: 255 near, 1 far, 0 for no return.
+    let depth = image::open(root().join("scenes/stacked-1/depth.png"))
+        .unwrap()
+        .into_luma16();
+    let (near, far) = (400.0f64, 800.0f64);
+    let grey = image::GrayImage::from_fn(depth.width(), depth.height(), |x, y| {
+        let mm = f64::from(depth.get_pixel(x, y).0[0]);
+        if mm == 0.0 {
+            return image::Luma([0]);
+        }
+        let v = 1.0 + (far - mm.clamp(near, far)) / (far - near) * 254.0;
+        image::Luma([v.round() as u8])
+    });
+    let path = tmp.path().join("shelf.png");
+    grey.save(&path).unwrap();
+    let out = tmp.path().join("out");
+    cairn_ok(&[
+        "import",
+        path.to_str().unwrap(),
+        "--near",
+        "400",
+        "--far",
+        "800",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let found = inspect(&out);
+    assert!(!found["objects"].as_array().unwrap().is_empty(), "{found}");
+}
