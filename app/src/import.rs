@@ -287,6 +287,10 @@ pub struct EvalSegmentationArgs {
     /// Print one JSON document.
     #[arg(long)]
     json: bool,
+    /// Write the five worst scenes here, each as the generated scene (`scene-K`) and as the
+    /// segmentation found it (`found-K`), to open side by side in the workbench.
+    #[arg(long)]
+    save_worst: Option<PathBuf>,
 }
 
 /// The generated scene `k` of an evaluation: arrangements in the papers' proportions
@@ -361,6 +365,28 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         }
     }
     worst.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some(dir) = &args.save_worst {
+        for &(_, k, _, _) in worst.iter().take(5) {
+            let scene = evaluation_scene(args.seed, k)?;
+            let truth_dir = dir.join(format!("scene-{k}"));
+            scene::save(&scene, &truth_dir)
+                .with_context(|| format!("cannot write {}", truth_dir.display()))?;
+            let frame = Frame {
+                depth: scene.depth.clone(),
+                camera: scene.camera,
+                shelf: scene.shelf,
+                rgb: scene.rgb.clone(),
+                source: BTreeMap::from([(
+                    "source".to_string(),
+                    json!(truth_dir.display().to_string()),
+                )]),
+            };
+            let (found, _) = scene_from_frame(frame, &params);
+            let found_dir = dir.join(format!("found-{k}"));
+            scene::save(&found, &found_dir)
+                .with_context(|| format!("cannot write {}", found_dir.display()))?;
+        }
+    }
     let n = args.scenes as f64;
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);

@@ -160,7 +160,13 @@ pub fn visible_truth(masks: &LabelImage, min_pixels: usize) -> LabelImage {
 /// Segments a scene's depth image as an import would and scores it against the scene's own
 /// masks and boxes, counting the objects that show at least `params.min_object` pixels.
 pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
-    let seg = segment(&scene.depth, &scene.camera, &scene.shelf, params);
+    // What an import reads: depth as a scene folder or a 16-bit camera image holds it, whole
+    // millimetres.
+    let mut depth = scene.depth.clone();
+    for d in depth.iter_mut() {
+        *d = (*d * 1000.0).round() / 1000.0;
+    }
+    let seg = segment(&depth, &scene.camera, &scene.shelf, params);
     let truth = visible_truth(&scene.masks, params.min_object);
     let masks = match_masks(&truth, &seg.masks);
     let boxes = masks

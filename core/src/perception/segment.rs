@@ -88,10 +88,9 @@ pub struct SegmentParams {
     /// Two patches meeting at an edge are one object when the edge is convex by at least this
     /// much (cosine-like score in [-1, 1]).
     pub convexity: f32,
-    /// Patches whose mean normals differ by less than this (length of their difference) are two
-    /// pieces of one surface and join. Off (0) by default: two boxes stacked flush show one
-    /// plane, and on generated scenes joining parallel patches merged such stacks more often than
-    /// it mended faces that noise had split (mean IoU 0.83 with 0.2, 0.86 with 0).
+    /// Patches whose mean normals differ by less than this (length of their difference) are
+    /// parallel and never join: their edge has no convexity to judge, and region growing does
+    /// not split one plane in two, so parallel neighbours are a step between two objects.
     pub parallel: f32,
     /// Border pixels two patches need to share before their edge is judged.
     pub min_border: usize,
@@ -128,8 +127,8 @@ impl Default for SegmentParams {
             max_gap: 0.03,
             smoothness: 20f32.to_radians(),
             min_patch: 250,
-            convexity: 0.15,
-            parallel: 0.0,
+            convexity: 0.0,
+            parallel: 0.2,
             min_border: 6,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
@@ -533,6 +532,7 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
             *patch_borders.entry((pa.min(pb), pa.max(pb))).or_default() += len;
         }
     }
+    let mut convex: Vec<(f32, u32, u32)> = Vec::new();
     for ((a, b), len) in patch_borders {
         let (sa, sb) = (stats[a as usize], stats[b as usize]);
         if size[a as usize] < params.min_patch
@@ -545,9 +545,40 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         }
         let (ca, na) = (sa.0 / sa.2 as f32, sa.1.normalize());
         let (cb, nb) = (sb.0 / sb.2 as f32, sb.1.normalize());
-        if convexity(&ca, &na, &cb, &nb, params.parallel) >= params.convexity {
-            uf.union(a, b);
+        let score = convexity(&ca, &na, &cb, &nb, params.parallel);
+        if score >= params.convexity {
+            convex.push((score, a, b));
         }
+    }
+    // Most convex edges first. A box shows each of its faces' directions once, so two objects
+    // do not join when that would put two parallel faces into one: the top that two boxes of
+    // one height share in depth joins one of their fronts, not both.
+    convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    let mut faces: HashMap<u32, Vec<Vector3<f32>>> = HashMap::new();
+    for (_, a, b) in convex {
+        let (ra, rb) = (uf.find(a), uf.find(b));
+        if ra == rb {
+            continue;
+        }
+        let face = |r: u32, p: u32| {
+            faces
+                .get(&r)
+                .cloned()
+                .unwrap_or_else(|| vec![stats[p as usize].1.normalize()])
+        };
+        let (fa, fb) = (face(ra, a), face(rb, b));
+        let clash = fa
+            .iter()
+            .any(|x| fb.iter().any(|y| (x - y).norm() < params.parallel));
+        if clash {
+            continue;
+        }
+        uf.union(ra, rb);
+        let mut joined = fa;
+        joined.extend(fb);
+        faces.remove(&ra);
+        faces.remove(&rb);
+        faces.insert(uf.find(ra), joined);
     }
     region
         .iter()
@@ -556,9 +587,9 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
 }
 
 /// How convex the edge between two surface patches is, from their centroids and outward
-/// normals: positive for the faces of one box, negative where one object rests on or stands in
-/// front of another; near zero for patches that are almost parallel, which the caller's
-/// threshold then decides by its sign.
+/// normals (the test of locally convex connected patches, Stein et al. 2014): positive for the
+/// faces of one box, negative where one object rests on or stands in front of another, -1 for
+/// parallel patches.
 fn convexity(
     ca: &Vector3<f32>,
     na: &Vector3<f32>,
@@ -566,17 +597,20 @@ fn convexity(
     nb: &Vector3<f32>,
     parallel: f32,
 ) -> f32 {
-    let dn = na - nb;
-    let dc = ca - cb;
-    let scale = dn.norm() * dc.norm();
-    if dn.norm() < parallel {
-        // Nearly parallel: two pieces of one surface split by noise.
-        return 1.0;
+    if (na - nb).norm() < parallel {
+        // Nearly parallel: the score's sign is noise here. Region growing does not split one
+        // plane in two, so two parallel patches are a step between two objects, or two boxes
+        // flush side by side.
+        return -1.0;
     }
-    if scale <= 0.0 {
+    let dc = ca - cb;
+    let gap = dc.norm();
+    if gap <= 0.0 {
         return 0.0;
     }
-    dn.dot(&dc) / scale
+    // Two planar faces meeting convexly each lie behind the other's plane; requiring it of both
+    // (not of their sum) keeps an object that only touches another's face from passing.
+    (na.dot(&dc)).min(-nb.dot(&dc)) / gap
 }
 
 /// Euclidean clustering of the foreground's voxels, each cluster split by bounding-box
@@ -884,5 +918,19 @@ mod tests {
             "a small solid object keeps its label"
         );
         assert!(!labels.contains(&2));
+    }
+
+    #[test]
+    fn boxes_of_one_height_side_by_side_stay_two() {
+        // Touching along x, fronts 3 cm apart, tops level: the tops form one plane in depth,
+        // which must not join both fronts into one object.
+        let (camera, shelf, depth, truth) = scene_of(&[
+            (1, [0.11, 0.10, 0.05], [0.10, 0.10, 0.10]),
+            (2, [0.21, 0.13, 0.05], [0.10, 0.10, 0.10]),
+        ]);
+        let seg = segment(&depth, &camera, &shelf, &SegmentParams::default());
+        let scores = super::super::evaluate::match_masks(&truth, &seg.masks);
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.85, "{scores:?}");
     }
 }
