@@ -552,16 +552,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         let _ = scene_from_frame(frame.clone(), &euclid);
     });
     // The stages on one cloud, the same one a peer gets through --export-cloud.
-    let shelf = frame.shelf;
-    let m = params.margin;
-    let bounds = Bounds {
-        min: Point3::new(-m, -m, -m),
-        max: Point3::new(
-            shelf.width as f32 + m,
-            shelf.depth as f32 + m,
-            shelf.height as f32 + m,
-        ),
-    };
+    let bounds = Bounds::around(&frame.shelf, params.margin);
     let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &frame.camera), &bounds);
     let voxel_ms = median_ms(args.runs, || {
         let _ = cloud::voxel_down_sample(&cloud.points, params.voxel);

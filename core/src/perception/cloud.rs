@@ -6,7 +6,7 @@
 
 use nalgebra::{Point3, Vector3};
 
-use crate::scene::{Camera, DepthImage};
+use crate::scene::{Camera, DepthImage, Shelf};
 
 /// An unorganized cloud in the shelf's world frame, each point remembering the pixel it came
 /// from so that labels found on points can be painted back into the image.
@@ -27,27 +27,65 @@ impl Cloud {
     }
 }
 
+/// A camera's pixel-to-world mapping in f32, set up once per frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Unprojection {
+    rotation: nalgebra::Matrix3<f32>,
+    eye: Vector3<f32>,
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+}
+
+impl Unprojection {
+    pub fn new(camera: &Camera) -> Self {
+        let k = camera.intrinsics;
+        Self {
+            rotation: camera
+                .pose
+                .rotation
+                .to_rotation_matrix()
+                .into_inner()
+                .cast::<f32>(),
+            eye: camera.pose.translation.vector.cast::<f32>(),
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            cx: k.cx as f32,
+            cy: k.cy as f32,
+        }
+    }
+
+    /// The world point seen at pixel (`x`, `y`) at depth `z` (metres along the optical axis).
+    pub fn point(&self, x: f32, y: f32, z: f32) -> Point3<f32> {
+        let p = Vector3::new((x - self.cx) / self.fx * z, (y - self.cy) / self.fy * z, z);
+        Point3::from(self.rotation * p + self.eye)
+    }
+
+    /// The camera's centre in the world frame.
+    pub fn eye(&self) -> Point3<f32> {
+        Point3::from(self.eye)
+    }
+
+    /// Metres per pixel at depth `z`.
+    pub fn footprint(&self, z: f32) -> f32 {
+        z / self.fx
+    }
+}
+
 /// Every pixel with a return, unprojected through the camera into the world frame.
 pub fn from_depth(depth: &DepthImage, camera: &Camera) -> Cloud {
-    let (w, h) = depth.dimensions();
-    let k = camera.intrinsics;
-    let rot = camera
-        .pose
-        .rotation
-        .to_rotation_matrix()
-        .into_inner()
-        .cast::<f32>();
-    let t = camera.pose.translation.vector.cast::<f32>();
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let w = depth.width();
+    let unproject = Unprojection::new(camera);
+    let n = depth.as_raw().len();
     let mut cloud = Cloud {
-        points: Vec::with_capacity((w * h) as usize),
-        pixels: Vec::with_capacity((w * h) as usize),
+        points: Vec::with_capacity(n),
+        pixels: Vec::with_capacity(n),
     };
     for (i, &z) in depth.as_raw().iter().enumerate() {
         if z > 0.0 && z.is_finite() {
             let (x, y) = ((i as u32 % w) as f32, (i as u32 / w) as f32);
-            let p = Vector3::new((x - cx) / fx * z, (y - cy) / fy * z, z);
-            cloud.points.push(Point3::from(rot * p + t));
+            cloud.points.push(unproject.point(x, y, z));
             cloud.pixels.push(i as u32);
         }
     }
@@ -62,6 +100,18 @@ pub struct Bounds {
 }
 
 impl Bounds {
+    /// The shelf's compartment grown by `margin` on every side: what the pass-through keeps.
+    pub fn around(shelf: &Shelf, margin: f32) -> Self {
+        Self {
+            min: Point3::new(-margin, -margin, -margin),
+            max: Point3::new(
+                shelf.width as f32 + margin,
+                shelf.depth as f32 + margin,
+                shelf.height as f32 + margin,
+            ),
+        }
+    }
+
     pub fn contains(&self, p: &Point3<f32>) -> bool {
         (0..3).all(|k| p[k] >= self.min[k] && p[k] <= self.max[k])
     }

@@ -26,17 +26,112 @@ pub fn pca_box(points: &[Point3<f32>]) -> Option<OrientedBox> {
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let a0 = eig.eigenvectors.column(order[0]).normalize();
     let a1 = eig.eigenvectors.column(order[1]).normalize();
+    Some(box_along(points, a0, a1))
+}
+
+/// The tightest box around `points` with its first two axes along `a0` and `a1` (unit and
+/// orthogonal) and the third their cross product.
+fn box_along(points: &[Point3<f32>], a0: Vector3<f64>, a1: Vector3<f64>) -> OrientedBox {
     let a2 = a0.cross(&a1).normalize();
     let axes = Matrix3::from_columns(&[a0, a1, a2]);
     let (mut lo, mut hi) = (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN));
     for p in points {
-        let local = axes.transpose() * (p.coords.cast::<f64>() - mean);
+        let local = axes.transpose() * p.coords.cast::<f64>();
         lo = lo.inf(&local);
         hi = hi.sup(&local);
     }
-    let centre = mean + axes * ((lo + hi) * 0.5);
+    let centre = axes * ((lo + hi) * 0.5);
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(axes));
-    Some(OrientedBox::new(Point3::from(centre), hi - lo, rotation))
+    OrientedBox::new(Point3::from(centre), hi - lo, rotation)
+}
+
+/// The direction most of `normals` agree with (within `cos_within`), refined to their mean,
+/// with the share of normals that agree. Candidates are a stride of the normals, which keeps
+/// this linear in their number.
+fn dominant_normal(normals: &[Vector3<f64>], cos_within: f64) -> Option<(Vector3<f64>, f64)> {
+    if normals.is_empty() {
+        return None;
+    }
+    let stride = normals.len().div_ceil(64);
+    let votes = normals.len().div_ceil(2048);
+    let (best, _) = normals
+        .iter()
+        .step_by(stride)
+        .map(|c| {
+            let n = normals
+                .iter()
+                .step_by(votes)
+                .filter(|m| m.dot(c) >= cos_within)
+                .count();
+            (c, n)
+        })
+        .max_by_key(|&(_, n)| n)?;
+    let agreeing: Vec<&Vector3<f64>> = normals
+        .iter()
+        .filter(|m| m.dot(best) >= cos_within)
+        .collect();
+    let mean = agreeing.iter().fold(Vector3::zeros(), |s, m| s + **m);
+    Some((
+        mean.normalize(),
+        agreeing.len() as f64 / normals.len() as f64,
+    ))
+}
+
+/// The box of a box-shaped object seen as surfaces with normals: its axes are the normals of
+/// its faces, not the spread of its points. The most common normal is one axis; the most
+/// common among those well away from it (projected square to the first) is the second, when
+/// at least `min_share` of the normals show it; otherwise the second axis is the points' main
+/// spread across the first. One face direction fixes a box far better than PCA of that face.
+pub fn face_box(
+    points: &[Point3<f32>],
+    normals: &[Vector3<f32>],
+    min_share: f64,
+) -> Option<OrientedBox> {
+    let normals: Vec<Vector3<f64>> = normals
+        .iter()
+        .filter(|n| **n != Vector3::zeros())
+        .map(|n| n.cast::<f64>())
+        .collect();
+    if points.len() < 3 {
+        return None;
+    }
+    let Some((a0, _)) = dominant_normal(&normals, 15f64.to_radians().cos()) else {
+        return pca_box(points);
+    };
+    let across: Vec<Vector3<f64>> = normals
+        .iter()
+        .filter(|n| n.dot(&a0).abs() < 60f64.to_radians().cos())
+        .map(|n| (n - a0 * n.dot(&a0)).normalize())
+        .collect();
+    let second = dominant_normal(&across, 15f64.to_radians().cos())
+        .filter(|&(_, share)| share * across.len() as f64 >= min_share * normals.len() as f64)
+        .map(|(a1, _)| a1);
+    let a1 = second.unwrap_or_else(|| {
+        // Main spread of the points in the plane square to a0.
+        let helper = if a0.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let u = a0.cross(&helper).normalize();
+        let v = a0.cross(&u);
+        let n = points.len() as f64;
+        let mean = points
+            .iter()
+            .fold(Vector3::zeros(), |s, p| s + p.coords.cast::<f64>())
+            / n;
+        let (mut uu, mut uv, mut vv) = (0.0, 0.0, 0.0);
+        for p in points {
+            let d = p.coords.cast::<f64>() - mean;
+            let (pu, pv) = (d.dot(&u), d.dot(&v));
+            uu += pu * pu;
+            uv += pu * pv;
+            vv += pv * pv;
+        }
+        let angle = 0.5 * (2.0 * uv).atan2(uu - vv);
+        u * angle.cos() + v * angle.sin()
+    });
+    Some(box_along(points, a0, a1))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -189,6 +284,41 @@ mod tests {
             long.dot(&Vector3::new(0.5f64.cos(), 0.5f64.sin(), 0.0))
                 .abs()
                 > 0.9999
+        );
+    }
+
+    #[test]
+    fn face_box_takes_its_axes_from_the_faces_seen() {
+        // The front (10 x 4 cm, normal -y) and the top (10 x 3 cm, normal +z) of a box turned
+        // 0.3 rad about z: what a camera in front and above sees. PCA of these points tilts with
+        // the mix of the two faces; their normals do not.
+        let rot = Rotation3::from_euler_angles(0.0, 0.0, 0.3f32);
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
+        for i in 0..=20 {
+            for j in 0..=8 {
+                let x = -0.05 + 0.005 * i as f32;
+                points.push(rot * Point3::new(x, -0.015, -0.02 + 0.005 * j as f32));
+                normals.push(rot * -Vector3::y());
+            }
+            for j in 0..=6 {
+                let x = -0.05 + 0.005 * i as f32;
+                points.push(rot * Point3::new(x, -0.015 + 0.005 * j as f32, 0.02));
+                normals.push(Vector3::z());
+            }
+        }
+        let b = face_box(&points, &normals, 0.1).unwrap();
+        let axes = b.rotation.to_rotation_matrix();
+        let long = (0..3)
+            .map(|k| axes.matrix().column(k).into_owned())
+            .max_by(|a, c| a.x.abs().total_cmp(&c.x.abs()))
+            .unwrap();
+        let truth = Vector3::new(0.3f64.cos(), 0.3f64.sin(), 0.0);
+        assert!(long.dot(&truth).abs() > 0.9995, "{long:?}");
+        let mut size: Vec<f64> = b.size.iter().copied().collect();
+        size.sort_by(f64::total_cmp);
+        assert!(
+            (size[2] - 0.1).abs() < 1e-4 && (size[1] - 0.04).abs() < 1e-4,
+            "{size:?}"
         );
     }
 

@@ -13,7 +13,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::cloud::{self, Bounds};
 use super::cluster::euclidean_clusters;
-use super::obb::{DecompositionParams, decompose, pca_box};
+use super::obb::{DecompositionParams, decompose, face_box};
 use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
 use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, Shelf};
 
@@ -50,8 +50,8 @@ impl std::str::FromStr for Method {
     }
 }
 
-/// Every knob of the segmentation, in metres and radians. The defaults work on Cairn's sample
-/// scenes and on generated scenes under the Kinect-class noise model.
+/// Every knob of the segmentation, in metres and radians. The defaults were tuned on generated
+/// scenes under the Kinect-class noise model; docs/import.md gives their accuracy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentParams {
     pub method: Method,
@@ -105,6 +105,9 @@ pub struct SegmentParams {
     pub sliver_width: usize,
     /// Passes that give a pixel with no return the label most of its neighbours have.
     pub fill_passes: usize,
+    /// Boxes take their axes from their faces' normals; a second face direction counts when at
+    /// least this share of the object's normals show it.
+    pub second_face_share: f64,
     /// Imported boxes thinner than this along the viewing direction are extended away from the
     /// camera: a camera sees the front of a box, not its depth.
     pub min_thickness: f32,
@@ -136,6 +139,7 @@ impl Default for SegmentParams {
             min_object: 80,
             sliver_width: 7,
             fill_passes: 2,
+            second_face_share: 0.1,
             min_thickness: 0.02,
         }
     }
@@ -217,27 +221,17 @@ fn smooth_depth(depth: &DepthImage, radius: u32, jump: f32) -> Vec<f32> {
 fn organize(depth: &DepthImage, camera: &Camera, params: &SegmentParams) -> Organized {
     let (w, h) = (depth.width() as usize, depth.height() as usize);
     let smoothed = smooth_depth(depth, params.smoothing_radius, params.smoothing_jump);
-    let k = camera.intrinsics;
-    let rot = camera
-        .pose
-        .rotation
-        .to_rotation_matrix()
-        .into_inner()
-        .cast::<f32>();
-    let t = camera.pose.translation.vector.cast::<f32>();
-    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let unproject = cloud::Unprojection::new(camera);
     let nan = Point3::new(f32::NAN, f32::NAN, f32::NAN);
     let mut points = vec![nan; w * h];
     let mut footprint = vec![0.0; w * h];
     for (i, &z) in smoothed.iter().enumerate() {
         if z > 0.0 && z.is_finite() {
-            let (x, y) = ((i % w) as f32, (i / w) as f32);
-            let p = Vector3::new((x - cx) / fx * z, (y - cy) / fy * z, z);
-            points[i] = Point3::from(rot * p + t);
-            footprint[i] = z / fx;
+            points[i] = unproject.point((i % w) as f32, (i / w) as f32, z);
+            footprint[i] = unproject.footprint(z);
         }
     }
-    let eye = Point3::from(t);
+    let eye = unproject.eye();
     let r = params.normal_radius as usize;
     let mut normals = vec![Vector3::zeros(); w * h];
     for y in 0..h {
@@ -295,15 +289,7 @@ pub fn segment(
     params: &SegmentParams,
 ) -> Segmentation {
     let frame = organize(depth, camera, params);
-    let m = params.margin;
-    let bounds = Bounds {
-        min: Point3::new(-m, -m, -m),
-        max: Point3::new(
-            shelf.width as f32 + m,
-            shelf.depth as f32 + m,
-            shelf.height as f32 + m,
-        ),
-    };
+    let bounds = Bounds::around(shelf, params.margin);
     // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
     let voxels = cloud::voxel_down_sample(&raw_cloud.points, params.voxel);
@@ -791,18 +777,21 @@ fn object_boxes(
     shelf: &Shelf,
     params: &SegmentParams,
 ) -> BTreeMap<ObjectId, OrientedBox> {
-    let mut points: BTreeMap<ObjectId, Vec<Point3<f32>>> = BTreeMap::new();
+    // Each object's points and their normals.
+    type Surface = (Vec<Point3<f32>>, Vec<Vector3<f32>>);
+    let mut surfaces: BTreeMap<ObjectId, Surface> = BTreeMap::new();
     for (i, px) in masks.as_raw().iter().enumerate() {
         if *px != 0 && frame.valid(i) {
-            points.entry(*px).or_default().push(frame.points[i]);
+            let s = surfaces.entry(*px).or_default();
+            s.0.push(frame.points[i]);
+            s.1.push(frame.normals[i]);
         }
     }
     let eye = camera.position();
-    points
+    surfaces
         .into_iter()
-        .filter_map(|(id, pts)| {
-            let even = cloud::voxel_down_sample(&pts, params.voxel).centroids;
-            let b = pca_box(if even.len() >= 3 { &even } else { &pts })?;
+        .filter_map(|(id, (pts, normals))| {
+            let b = face_box(&pts, &normals, params.second_face_share)?;
             let b = thicken(b, &eye, shelf, params.min_thickness as f64);
             // A mask along one pixel row or column has a flat PCA box; a box needs volume.
             let floor = f64::from(params.voxel);
