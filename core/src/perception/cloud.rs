@@ -27,7 +27,8 @@ impl Cloud {
     }
 }
 
-/// A camera's pixel-to-world mapping in f32, set up once per frame.
+/// [`Camera::unproject`] in f32 with the pose cast once: the per-pixel passes call it for every
+/// pixel of every frame.
 #[derive(Debug, Clone, Copy)]
 pub struct Unprojection {
     rotation: nalgebra::Matrix3<f32>,
