@@ -911,8 +911,8 @@ mod tests {
 
     #[test]
     fn boxes_of_one_height_side_by_side_stay_two() {
-        // Touching along x, fronts 3 cm apart, tops level: the tops form one plane in depth,
-        // which must not join both fronts into one object.
+        // Touching along x, fronts 3 cm apart, tops level: the tops meet in one plane in depth
+        // and the fronts are parallel; neither may join the two boxes into one object.
         let (camera, shelf, depth, truth) = scene_of(&[
             (1, [0.11, 0.10, 0.05], [0.10, 0.10, 0.10]),
             (2, [0.21, 0.13, 0.05], [0.10, 0.10, 0.10]),
