@@ -5,6 +5,7 @@
 mod dispatch;
 mod import;
 mod inspect;
+mod model;
 mod plan;
 mod progress;
 mod recording;
@@ -55,6 +56,11 @@ enum Command {
     /// Score segmentation on generated scenes with sensor noise: mask IoU, object counts, box
     /// errors, arrangement classes.
     EvalSegmentation(import::EvalSegmentationArgs),
+    /// Write a training dataset for the learned collapse predictor: generated scenes, collapse
+    /// labels from the physics twin.
+    Dataset(model::DatasetArgs),
+    /// Score the learned collapse model on a dataset split: pixel accuracy, IoU, precision.
+    EvalModel(model::EvalModelArgs),
     /// Infer support relations and a safe extraction order with a collapse predictor.
     Support(support::SupportArgs),
     /// Precision and recall of a predictor's relations against scenes' ground truth.
@@ -99,6 +105,8 @@ enum BenchCommand {
     /// Importing a frame, and the point-cloud stages on its cloud (voxel grid, RANSAC,
     /// clustering).
     Import(import::BenchImportArgs),
+    /// The learned collapse predictor: milliseconds per heatmap and per scene.
+    Predict(model::BenchPredictArgs),
 }
 
 fn main() -> ExitCode {
@@ -141,7 +149,10 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Import(args) => import::import(&args),
         Command::EvalSegmentation(args) => import::eval_segmentation(&args),
         Command::Bench(BenchCommand::Import(args)) => import::bench_import(&args),
+        Command::Bench(BenchCommand::Predict(args)) => model::bench_predict(&args),
         Command::Inspect { scene, json } => inspect::run(&scene, json),
+        Command::Dataset(args) => model::dataset(&args),
+        Command::EvalModel(args) => model::eval_model(&args),
         Command::Support(args) => support::support(&args),
         Command::Eval(args) => support::eval(&args),
         Command::Predict(args) => support::predict(&args),

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use cairn_core::collapse::geometric::GeometricPredictor;
+use cairn_core::collapse::learned::LearnedPredictor;
 use cairn_core::collapse::physics::{PhysicsPredictor, collapse_masks};
 use cairn_core::collapse::{CollapsePredictor, Counts, HeatmapMetrics};
 use cairn_core::scene::{self, ObjectId, Scene};
@@ -32,10 +33,7 @@ impl PredictorName {
         match self {
             PredictorName::Physics => Ok(Box::new(PhysicsPredictor::default())),
             PredictorName::Geometric => Ok(Box::new(GeometricPredictor::default())),
-            PredictorName::Learned => bail!(
-                "the learned predictor is not available in this build: it needs the trained \
-                 collapse model, which Cairn does not ship yet (use physics or geometric)"
-            ),
+            PredictorName::Learned => Ok(Box::new(LearnedPredictor::bundled()?)),
         }
     }
 }

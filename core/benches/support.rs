@@ -3,6 +3,8 @@
 
 use cairn_core::collapse::CollapsePredictor;
 use cairn_core::collapse::geometric::GeometricPredictor;
+use cairn_core::collapse::learned::LearnedPredictor;
+use cairn_core::collapse::learned::input::target_input;
 use cairn_core::collapse::physics::PhysicsPredictor;
 use cairn_core::scene::{OrientedBox, Scene, Shelf};
 use cairn_core::support::{SupportConfig, analyse};
@@ -52,9 +54,10 @@ fn thirty() -> Scene {
 fn support(c: &mut Criterion) {
     let config = SupportConfig::default();
     let scenes = [("10 objects", ten()), ("30 objects", thirty())];
-    let predictors: [Box<dyn CollapsePredictor>; 2] = [
+    let predictors: [Box<dyn CollapsePredictor>; 3] = [
         Box::new(GeometricPredictor::default()),
         Box::new(PhysicsPredictor::default()),
+        Box::new(LearnedPredictor::bundled().expect("the bundled model loads")),
     ];
     for (name, scene) in &scenes {
         for p in &predictors {
@@ -65,9 +68,27 @@ fn support(c: &mut Criterion) {
     }
 }
 
+/// The learned predictor's parts: one network pass, one heatmap with its pre- and
+/// post-processing, and every heatmap of a ten-object scene (spread over the cores).
+fn learned(c: &mut Criterion) {
+    let model = LearnedPredictor::bundled().expect("the bundled model loads");
+    let scene = ten();
+    let view = model.view(&scene);
+    let mask = target_input(&scene.masks, view.crop, 1, model.size());
+    c.bench_function("learned, network pass", |b| {
+        b.iter(|| model.run(&view.depth, &mask).expect("the inputs fit"))
+    });
+    c.bench_function("learned, one heatmap", |b| {
+        b.iter(|| model.predict(&scene, 1).expect("object 1 exists"))
+    });
+    c.bench_function("learned, every heatmap of 10 objects", |b| {
+        b.iter(|| model.predict_all(&scene).expect("the scene predicts"))
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = support
+    targets = support, learned
 }
 criterion_main!(benches);

@@ -58,12 +58,15 @@ fn an_imported_depth_image_is_a_scene_the_rest_of_cairn_works_on() {
 
     // Downstream commands take it as they take any scene.
     let o = out.to_str().unwrap();
-    let support = cairn_ok(&["support", o, "--predictor", "geometric", "--json"]);
-    let support: serde_json::Value = serde_json::from_str(&support).unwrap();
-    assert_eq!(
-        support["order"].as_array().unwrap().len(),
-        truth["objects"].as_array().unwrap().len()
-    );
+    for predictor in ["geometric", "learned"] {
+        let support = cairn_ok(&["support", o, "--predictor", predictor, "--json"]);
+        let support: serde_json::Value = serde_json::from_str(&support).unwrap();
+        assert_eq!(
+            support["order"].as_array().unwrap().len(),
+            truth["objects"].as_array().unwrap().len(),
+            "{predictor}"
+        );
+    }
     let plan = tmp.path().join("plan.json");
     cairn_ok(&[
         "plan",

@@ -1,6 +1,7 @@
 //! End-to-end tests: run the built `cairn` binary as a user or CI script would.
 
 mod import;
+mod model;
 mod plan;
 mod record;
 mod robot;

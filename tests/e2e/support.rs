@@ -98,14 +98,6 @@ fn predict_writes_a_heatmap_png() {
 
 #[test]
 fn predictor_errors_are_clear() {
-    let msg = cairn_err(&[
-        "support",
-        &scene("default"),
-        "--predictor",
-        "learned",
-        "--json",
-    ]);
-    assert!(msg.contains("learned predictor is not available"), "{msg}");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("heat.png");
     let msg = cairn_err(&[

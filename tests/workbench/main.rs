@@ -8,7 +8,7 @@ use cairn_app::workbench::{Settings, Workbench};
 use cairn_core::scene::ObjectId;
 use eframe::egui;
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 
 fn harness(wb: Workbench) -> Harness<'static, Workbench> {
     Harness::builder()
@@ -310,6 +310,32 @@ fn a_broken_scene_shows_its_error_and_the_workbench_goes_on() {
     settle(&mut h);
     assert!(h.state().error.is_none());
     assert_eq!(h.state().doc.as_ref().unwrap().state.scene.objects.len(), 3);
+}
+
+#[test]
+fn the_learned_predictor_loads_off_the_ui_thread_and_paints_heatmaps() {
+    let mut h = default_workbench();
+    settle(&mut h);
+    // The button is enabled once the model has loaded on its own thread.
+    let start = Instant::now();
+    while h.get_by_label("learned").accesskit_node().is_disabled() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the model never loaded"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+        h.run_steps(1);
+    }
+    h.get_by_label("learned").click();
+    h.run_steps(1);
+    settle(&mut h);
+    assert_eq!(h.state().settings.predictor.name(), "learned");
+    let state = h.state().shown_state().unwrap();
+    let analysis = h
+        .state()
+        .ready_analysis(&state)
+        .expect("the learned predictor's analysis is ready");
+    assert_eq!(analysis.predictions.len(), state.scene.objects.len());
 }
 
 /// The main view rendered by wgpu on the CPU: the default scene with the heatmap of the bottom

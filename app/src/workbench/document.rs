@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use cairn_core::collapse::CollapsePredictor;
 use cairn_core::collapse::geometric::GeometricPredictor;
+use cairn_core::collapse::learned::LearnedPredictor;
 use cairn_core::collapse::physics::PhysicsPredictor;
 use cairn_core::scene::{self, Scene};
 use serde::{Deserialize, Serialize};
@@ -163,12 +164,37 @@ impl PredictorKind {
         }
     }
 
-    /// The predictor, or why it is not available.
-    pub fn build(self) -> Result<Arc<dyn CollapsePredictor>, &'static str> {
+    /// The predictor, or why it is not available. The learned one loads its model on first
+    /// use, which takes a moment: the UI thread asks [`PredictorKind::availability`] instead.
+    pub fn build(self) -> Result<Arc<dyn CollapsePredictor>, String> {
         match self {
             PredictorKind::Physics => Ok(Arc::new(PhysicsPredictor::default())),
             PredictorKind::Geometric => Ok(Arc::new(GeometricPredictor::default())),
-            PredictorKind::Learned => Err("the trained collapse model is not shipped yet"),
+            PredictorKind::Learned => LearnedPredictor::bundled()
+                .map(|p| Arc::new(p) as Arc<dyn CollapsePredictor>)
+                .map_err(|e| e.to_string()),
+        }
+    }
+
+    /// Whether the predictor can be used now, without waiting: the learned model starts loading
+    /// on a thread of its own the first time it is asked for.
+    pub fn availability(self) -> Result<(), String> {
+        match self {
+            PredictorKind::Physics | PredictorKind::Geometric => Ok(()),
+            PredictorKind::Learned => match LearnedPredictor::bundled_if_loaded() {
+                Some(loaded) => loaded.map(|_| ()).map_err(|e| e.to_string()),
+                None => {
+                    static LOADING: std::sync::Once = std::sync::Once::new();
+                    LOADING.call_once(|| {
+                        std::thread::spawn(|| {
+                            if let Err(e) = LearnedPredictor::bundled() {
+                                tracing::error!("{e}");
+                            }
+                        });
+                    });
+                    Err("loading the trained collapse model...".into())
+                }
+            },
         }
     }
 }

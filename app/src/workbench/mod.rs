@@ -251,28 +251,26 @@ impl Workbench {
         let key = (state.id, self.settings.predictor);
         if !self.analyses.contains_key(&key) {
             let predictor = self.settings.predictor;
-            match predictor.build() {
-                Ok(p) => {
-                    let scene = state.scene.clone();
-                    let id = state.id;
-                    self.jobs.spawn(
-                        format!("predicting ({})", predictor.name()),
-                        ctx,
-                        move || Output::Analysis {
-                            state: id,
-                            predictor,
-                            result: analyse(&scene, p.as_ref(), &SupportConfig::default())
+            let scene = state.scene.clone();
+            let id = state.id;
+            // The predictor is built on the worker too: the learned one may still be loading.
+            self.jobs.spawn(
+                format!("predicting ({})", predictor.name()),
+                ctx,
+                move || Output::Analysis {
+                    state: id,
+                    predictor,
+                    result: predictor
+                        .build()
+                        .map_err(|why| format!("{}: {why}", predictor.name()))
+                        .and_then(|p| {
+                            analyse(&scene, p.as_ref(), &SupportConfig::default())
                                 .map(Arc::new)
-                                .map_err(|e| e.to_string()),
-                        },
-                    );
-                    self.analyses.insert(key, Slot::Pending);
-                }
-                Err(why) => {
-                    self.analyses
-                        .insert(key, Slot::Failed(format!("{}: {why}", predictor.name())));
-                }
-            }
+                                .map_err(|e| e.to_string())
+                        }),
+                },
+            );
+            self.analyses.insert(key, Slot::Pending);
         }
         &self.analyses[&key]
     }
@@ -467,14 +465,19 @@ impl Workbench {
         ui.horizontal(|ui| {
             ui.label("Predictor:");
             for kind in PredictorKind::ALL {
-                let available = kind.build().is_ok();
+                let availability = kind.availability();
                 let r = ui.add_enabled(
-                    available,
+                    availability.is_ok(),
                     egui::Button::selectable(s.predictor == kind, kind.name()),
                 );
-                let r = match kind.build() {
-                    Err(why) => r.on_disabled_hover_text(why),
-                    Ok(_) => r,
+                let r = match availability {
+                    Err(why) => {
+                        // Ask again soon: a model that is loading becomes available by itself.
+                        ui.ctx()
+                            .request_repaint_after(std::time::Duration::from_millis(250));
+                        r.on_disabled_hover_text(why)
+                    }
+                    Ok(()) => r,
                 };
                 if r.clicked() {
                     s.predictor = kind;

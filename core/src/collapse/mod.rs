@@ -6,6 +6,7 @@
 
 pub mod geometric;
 mod heatmap;
+pub mod learned;
 pub mod physics;
 
 use rayon::prelude::*;
@@ -33,6 +34,8 @@ pub enum PredictError {
         got: (u32, u32),
         want: (u32, u32),
     },
+    #[error("the learned collapse model failed: {0}")]
+    Model(String),
     #[error("the {predictor} predictor needs every object's 3D box; objects {ids:?} have none")]
     NeedsBoxes {
         predictor: &'static str,

@@ -3,6 +3,7 @@
 
 pub mod boxes;
 pub mod build;
+pub mod dataset;
 pub mod generate;
 
 pub use boxes::{BoxesSpec, SpecBox, load_boxes, parse_boxes, to_boxes_json};

@@ -1,0 +1,358 @@
+//! The learned collapse predictor's commands: `cairn dataset` (training data from the physics
+//! twin), `cairn eval-model` (its accuracy on a dataset split) and `cairn bench predict`.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use cairn_core::collapse::CollapsePredictor;
+use cairn_core::collapse::learned::input::{per_object_mean, target_input};
+use cairn_core::collapse::learned::{self, LearnedPredictor};
+use cairn_core::io::write_atomic;
+use cairn_core::render::NoiseModel;
+use cairn_core::scene;
+use cairn_core::synth::dataset::{self, DatasetOptions, Shard, Split};
+use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
+use clap::Args;
+use image::GrayImage;
+use rayon::prelude::*;
+use serde_json::json;
+
+use crate::progress;
+
+#[derive(Args)]
+pub struct DatasetArgs {
+    /// Folder to write the dataset into (created; shards of one dataset share it).
+    #[arg(long)]
+    out: PathBuf,
+    /// Samples in the whole dataset, over all shards and splits.
+    #[arg(long)]
+    count: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Side of the square images, pixels.
+    #[arg(long, default_value_t = 256)]
+    size: u32,
+    /// Write only part I of N (counted from 0), so that N processes make one dataset.
+    #[arg(long, value_name = "I/N", default_value = "0/1")]
+    shard: Shard,
+    /// Print a summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn dataset(args: &DatasetArgs) -> Result<()> {
+    let opts = DatasetOptions {
+        count: args.count,
+        seed: args.seed,
+        size: args.size,
+        ..DatasetOptions::default()
+    };
+    let scenes = dataset::plan(&opts)
+        .iter()
+        .filter(|s| s.index % args.shard.of == args.shard.index)
+        .count();
+    let bar = progress::bar(scenes as u64, "scenes");
+    let started = Instant::now();
+    let summary = dataset::write_shard(&opts, args.shard, &args.out, &|| bar.inc(1))
+        .with_context(|| format!("writing the dataset into {}", args.out.display()))?;
+    bar.finish_and_clear();
+    let count = |s: Split| summary.samples.get(&s).copied().unwrap_or(0);
+    let total: usize = summary.samples.values().sum();
+    let report = json!({
+        "out": args.out,
+        "shard": format!("{}/{}", args.shard.index, args.shard.of),
+        "scenes": summary.scenes,
+        "samples": total,
+        "train": count(Split::Train),
+        "val": count(Split::Val),
+        "test": count(Split::Test),
+        "collapsing": summary.collapsing,
+        "seconds": started.elapsed().as_secs_f64(),
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "{} samples from {} scenes in {} (train {}, val {}, test {}; {} with a collapse), {:.1} s",
+            total,
+            summary.scenes,
+            args.out.display(),
+            count(Split::Train),
+            count(Split::Val),
+            count(Split::Test),
+            summary.collapsing,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct EvalModelArgs {
+    /// A dataset folder written by `cairn dataset`, at the model's input size.
+    dataset: PathBuf,
+    /// Which split to score: train, val or test.
+    #[arg(long, default_value = "test")]
+    split: Split,
+    /// A model file (its card beside it, same name .json) instead of the bundled one.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Score only the first N samples of the split.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Also write each sample's raw network output (before the per-object step) here, as a
+    /// float32 .npy of the model's size.
+    #[arg(long, value_name = "DIR")]
+    save_maps: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// The bundled model, or the one a `--model` flag names.
+pub fn learned_model(path: Option<&Path>) -> Result<Cow<'static, LearnedPredictor>> {
+    Ok(match path {
+        Some(p) => Cow::Owned(LearnedPredictor::load(p)?),
+        None => Cow::Borrowed(LearnedPredictor::bundled()?),
+    })
+}
+
+pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
+    let model = learned_model(args.model.as_deref())?;
+    let (manifest, samples) = dataset::read(&args.dataset)?;
+    if manifest.size != model.size() {
+        bail!(
+            "{}: size: the dataset's images are {} px, the model takes {} px",
+            args.dataset.join("dataset.json").display(),
+            manifest.size,
+            model.size()
+        );
+    }
+    let mut samples: Vec<_> = samples
+        .into_iter()
+        .filter(|s| s.split == args.split)
+        .collect();
+    if let Some(n) = args.limit {
+        samples.truncate(n);
+    }
+    if samples.is_empty() {
+        bail!(
+            "{}: no samples in the {} split",
+            args.dataset.display(),
+            args.split
+        );
+    }
+    if let Some(dir) = &args.save_maps {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let threshold = model.card().threshold;
+    let bar = progress::bar(samples.len() as u64, "samples");
+    let scored: Vec<(String, PixelCounts)> = samples
+        .par_iter()
+        .map(|s| {
+            let read = |name: &str| {
+                let path = args.dataset.join(name);
+                image::open(&path).with_context(|| format!("reading {}", path.display()))
+            };
+            let depth = read(&s.depth)?.to_luma16();
+            let masks = read(&s.masks)?.to_luma16();
+            let target = read(&s.target_mask)?.to_luma8();
+            let label = read(&s.label)?.to_luma8();
+            let raw = model.run(&depth, &target)?;
+            if let Some(dir) = &args.save_maps {
+                let name = format!("{:06}-{:02}.npy", s.scene, s.target);
+                save_npy(&dir.join(name), &raw, model.size())?;
+            }
+            // Scored as the predictor answers: one probability per object.
+            let map = per_object_mean(&raw, &masks, s.target);
+            let counts = PixelCounts::of(&map, &target, &label, threshold);
+            bar.inc(1);
+            Ok((s.arrangement.clone(), counts))
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let mut total = PixelCounts::default();
+    let mut by_arrangement: BTreeMap<String, (usize, PixelCounts)> = BTreeMap::new();
+    for (arrangement, c) in &scored {
+        total.add(c);
+        let entry = by_arrangement.entry(arrangement.clone()).or_default();
+        entry.0 += 1;
+        entry.1.add(c);
+    }
+    let report = json!({
+        "dataset": args.dataset,
+        "split": args.split.name(),
+        "samples": scored.len(),
+        "threshold": threshold,
+        "pixel_accuracy": total.accuracy(),
+        "iou": total.iou(),
+        "precision": total.precision(),
+        "recall": total.recall(),
+        "by_arrangement": by_arrangement.iter().map(|(k, (n, c))| (k.clone(), json!({
+            "samples": n, "pixel_accuracy": c.accuracy(), "iou": c.iou(),
+            "precision": c.precision(), "recall": c.recall(),
+        }))).collect::<serde_json::Map<_, _>>(),
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "{} samples of {}: pixel accuracy {:.4}, IoU {:.3}, precision {:.3}, recall {:.3}",
+            scored.len(),
+            args.split,
+            total.accuracy(),
+            total.iou(),
+            total.precision(),
+            total.recall()
+        );
+        for (k, (n, c)) in &by_arrangement {
+            println!(
+                "  {k:<8} {n:>5} samples: pixel accuracy {:.4}, IoU {:.3}, precision {:.3}",
+                c.accuracy(),
+                c.iou(),
+                c.precision()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Pixel counts of a thresholded map against a label, the target's own pixels left unpainted as
+/// every predictor leaves them: the metrics of paper 000 Table 1.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct PixelCounts {
+    tp: u64,
+    fp: u64,
+    fn_: u64,
+    tn: u64,
+}
+
+impl PixelCounts {
+    fn of(map: &[f32], target: &GrayImage, label: &GrayImage, threshold: f32) -> Self {
+        let mut c = PixelCounts::default();
+        for ((&p, &t), &l) in map.iter().zip(target.as_raw()).zip(label.as_raw()) {
+            let predicted = p >= threshold && t < 128;
+            match (predicted, l >= 128) {
+                (true, true) => c.tp += 1,
+                (true, false) => c.fp += 1,
+                (false, true) => c.fn_ += 1,
+                (false, false) => c.tn += 1,
+            }
+        }
+        c
+    }
+
+    fn add(&mut self, o: &PixelCounts) {
+        self.tp += o.tp;
+        self.fp += o.fp;
+        self.fn_ += o.fn_;
+        self.tn += o.tn;
+    }
+
+    fn ratio(a: u64, b: u64) -> f64 {
+        if b == 0 { 0.0 } else { a as f64 / b as f64 }
+    }
+
+    fn accuracy(&self) -> f64 {
+        Self::ratio(self.tp + self.tn, self.tp + self.fp + self.fn_ + self.tn)
+    }
+
+    fn iou(&self) -> f64 {
+        Self::ratio(self.tp, self.tp + self.fp + self.fn_)
+    }
+
+    fn precision(&self) -> f64 {
+        Self::ratio(self.tp, self.tp + self.fp)
+    }
+
+    fn recall(&self) -> f64 {
+        Self::ratio(self.tp, self.tp + self.fn_)
+    }
+}
+
+fn save_npy(path: &Path, map: &[f32], side: u32) -> Result<()> {
+    let bytes = learned::npy(map, side)?;
+    write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+#[derive(Args)]
+pub struct BenchPredictArgs {
+    /// A scene folder to predict on (default: a generated 10-object random scene).
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// A model file instead of the bundled one.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Timed repetitions; the median is reported.
+    #[arg(long, default_value_t = 20)]
+    runs: usize,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
+    let model = learned_model(args.model.as_deref())?;
+    let scene = match &args.scene {
+        Some(dir) => scene::load(dir)?,
+        None => synth::generate(&GenerateOptions {
+            arrangement: Arrangement::Random,
+            objects: 10,
+            seed: 11,
+            disorganized: false,
+            build: BuildOptions {
+                noise: Some(NoiseModel::kinect(11)),
+                ..BuildOptions::default()
+            },
+        })?,
+    };
+    let objects = scene.objects.len();
+    if objects == 0 {
+        bail!("the scene has no objects to predict for");
+    }
+    let runs = args.runs.max(1);
+    // Warm up: the first run pays for page faults and lazy kernel selection.
+    model.predict_all(&scene)?;
+    let scene_ms = median_ms(runs, || model.predict_all(&scene).map(|_| ()))?;
+    let target = scene.objects[0].id;
+    let single_ms = median_ms(runs, || model.predict(&scene, target).map(|_| ()))?;
+    let view = model.view(&scene);
+    let (depth, mask) = (
+        &view.depth,
+        target_input(&scene.masks, view.crop, target, model.size()),
+    );
+    let network_ms = median_ms(runs, || model.run(depth, &mask).map(|_| ()))?;
+    let report = json!({
+        "ms_per_map": scene_ms / objects as f64,
+        "ms_per_scene": scene_ms,
+        "objects": objects,
+        "ms_single_map": single_ms,
+        "ms_network": network_ms,
+        "threads": rayon::current_num_threads(),
+        "input": model.size(),
+        "runs": runs,
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "{objects} objects: {scene_ms:.2} ms per scene, {:.2} ms per map ({} threads); \
+             one map alone {single_ms:.2} ms, the network alone {network_ms:.2} ms",
+            scene_ms / objects as f64,
+            rayon::current_num_threads()
+        );
+    }
+    Ok(())
+}
+
+fn median_ms<E>(runs: usize, mut f: impl FnMut() -> Result<(), E>) -> Result<f64, E> {
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let start = Instant::now();
+        f()?;
+        times.push(start.elapsed().as_secs_f64() * 1000.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}

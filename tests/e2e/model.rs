@@ -1,0 +1,146 @@
+//! The learned collapse predictor's commands: dataset, eval-model, bench predict, and the
+//! predictor itself through support and eval.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::{cairn_err, cairn_ok, root};
+
+fn json(out: &str) -> Value {
+    serde_json::from_str(out).expect("--json prints JSON")
+}
+
+fn dataset(dir: &Path, extra: &[&str]) -> Value {
+    let mut args = vec![
+        "dataset",
+        "--out",
+        dir.to_str().unwrap(),
+        "--count",
+        "24",
+        "--seed",
+        "5",
+        "--size",
+        "128",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    json(&cairn_ok(&args))
+}
+
+#[test]
+fn a_dataset_made_in_shards_is_the_dataset_made_at_once_and_scores() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    let sharded = tmp.path().join("sharded");
+    let report = dataset(&whole, &[]);
+    assert_eq!(report["samples"], 24);
+    let parts: u64 = (0..3)
+        .map(|i| {
+            let shard = format!("{i}/3");
+            dataset(&sharded, &["--shard", &shard])["samples"]
+                .as_u64()
+                .unwrap()
+        })
+        .sum();
+    assert_eq!(parts, 24);
+    let lines = |dir: &Path| {
+        let mut all: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "jsonl"))
+            .flat_map(|p| {
+                std::fs::read_to_string(p)
+                    .unwrap()
+                    .lines()
+                    .map(str::to_string)
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        all.sort();
+        all
+    };
+    assert_eq!(lines(&whole), lines(&sharded));
+
+    // The bundled model scores the dataset; each split it has.
+    let eval = json(&cairn_ok(&[
+        "eval-model",
+        whole.to_str().unwrap(),
+        "--split",
+        "train",
+        "--json",
+    ]));
+    assert!(eval["samples"].as_u64().unwrap() > 0);
+    for key in ["pixel_accuracy", "iou", "precision"] {
+        let v = eval[key].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&v), "{key} = {v}");
+    }
+    // A pull in a generated scene rarely moves most of the image: accuracy is high for any
+    // model that learned anything.
+    assert!(eval["pixel_accuracy"].as_f64().unwrap() > 0.9, "{eval}");
+}
+
+#[test]
+fn eval_model_refuses_what_it_cannot_score() {
+    let tmp = tempfile::tempdir().unwrap();
+    let msg = cairn_err(&["eval-model", tmp.path().to_str().unwrap()]);
+    assert!(msg.contains("dataset.json"), "{msg}");
+    let other_size = tmp.path().join("64");
+    cairn_ok(&[
+        "dataset",
+        "--out",
+        other_size.to_str().unwrap(),
+        "--count",
+        "6",
+        "--size",
+        "64",
+    ]);
+    let msg = cairn_err(&["eval-model", other_size.to_str().unwrap()]);
+    assert!(
+        msg.contains("dataset.json") && msg.contains("size"),
+        "{msg}"
+    );
+    let msg = cairn_err(&["dataset", "--out", "x", "--count", "5", "--shard", "3/3"]);
+    assert!(msg.contains("shard"), "{msg}");
+}
+
+#[test]
+fn the_learned_predictor_infers_support_on_the_sample_scenes() {
+    let scenes: Vec<String> = std::fs::read_dir(root().join("scenes"))
+        .unwrap()
+        .map(|e| e.unwrap().path().display().to_string())
+        .collect();
+    let mut args = vec!["eval", "--predictor", "learned", "--json"];
+    args.extend(scenes.iter().map(String::as_str));
+    let v = json(&cairn_ok(&args));
+    assert_eq!(v["scenes"].as_array().unwrap().len(), scenes.len());
+    let recall = v["mean_recall"].as_f64().unwrap();
+    let precision = v["mean_precision"].as_f64().unwrap();
+    assert!(recall > 0.5 && precision > 0.5, "{v}");
+
+    let out = cairn_ok(&[
+        "support",
+        &root().join("scenes/default").display().to_string(),
+        "--predictor",
+        "learned",
+        "--json",
+    ]);
+    let v = json(&out);
+    let objects = crate::inspect(&root().join("scenes/default"))["objects"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert_eq!(v["order"].as_array().unwrap().len(), objects);
+}
+
+#[test]
+fn bench_predict_reports_the_contract_fields() {
+    let v = json(&cairn_ok(&["bench", "predict", "--runs", "2", "--json"]));
+    assert_eq!(v["objects"], 10);
+    let per_map = v["ms_per_map"].as_f64().unwrap();
+    let per_scene = v["ms_per_scene"].as_f64().unwrap();
+    assert!(
+        per_map > 0.0 && (per_scene - per_map * 10.0).abs() < 1e-6,
+        "{v}"
+    );
+}

@@ -1,0 +1,68 @@
+"""The shipped collapse model in two runtimes: Cairn (tract) and onnxruntime must agree.
+
+    python tests/model/tract_vs_onnxruntime.py CAIRN WORKDIR
+
+Writes a small dataset with `cairn dataset`, has `cairn eval-model --save-maps` write tract's
+raw output for every sample, and runs onnxruntime on the same model with the inputs prepared by
+the training code's own loader (training/collapse_data.py). So it checks both the runtimes and
+that Cairn prepares depth and masks exactly as training did: every map must agree within 1e-4.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import onnxruntime as ort
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "training"))
+
+from collapse_data import load_split, normalise_depth, read_index  # noqa: E402
+
+TOLERANCE = 1e-4
+
+
+def main() -> None:
+    cairn, work = sys.argv[1], sys.argv[2]
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+    with open(os.path.join(ROOT, "assets", "collapse-model.json")) as f:
+        card = json.load(f)
+    size = card["input"]["size"]
+    data = os.path.join(work, "data")
+    subprocess.run([cairn, "dataset", "--out", data, "--count", "40", "--seed", "77",
+                    "--size", str(size)], check=True)
+    session = ort.InferenceSession(os.path.join(ROOT, "assets", card["model"]),
+                                   providers=["CPUExecutionProvider"])
+    worst = 0.0
+    compared = 0
+    splits = sorted({s["split"] for s in read_index(data)})
+    for split in splits:
+        maps = os.path.join(work, f"maps-{split}")
+        out = subprocess.run([cairn, "eval-model", data, "--split", split, "--save-maps", maps,
+                              "--json"], check=True, capture_output=True, text=True)
+        report = json.loads(out.stdout)
+        samples = [s for s in read_index(data) if s["split"] == split]
+        arrays = load_split(data, split, cache=False)
+        depth = normalise_depth(arrays.depth)
+        assert report["samples"] == len(samples), (report, len(samples))
+        for i, s in enumerate(samples):
+            d = depth[arrays.scene_of[i]][None, None]
+            t = arrays.target[i].astype(np.float32)[None, None]
+            (ours,) = session.run(None, {"depth": d, "target": t})
+            theirs = np.load(os.path.join(maps, f"{s['scene']:06}-{s['target']:02}.npy"))
+            assert theirs.shape == (size, size) and theirs.dtype == np.float32, theirs.shape
+            diff = float(np.abs(ours[0, 0] - theirs).max())
+            worst = max(worst, diff)
+            compared += 1
+            assert diff <= TOLERANCE, f"{s['target_mask']}: tract and onnxruntime differ by {diff}"
+    assert compared >= 30, compared
+    print(f"{compared} heatmaps: tract and onnxruntime {ort.__version__} agree within {worst:.2e}"
+          f" (tolerance {TOLERANCE})")
+
+
+if __name__ == "__main__":
+    main()

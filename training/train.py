@@ -1,0 +1,208 @@
+"""Trains the collapse network on a dataset written by `cairn dataset`.
+
+    python training/train.py --data DATA --work RUN
+
+Checkpoints every epoch into RUN/checkpoint.pt (and the best by validation loss into
+RUN/best.pt), logs to RUN/train.log, and with --resume carries on from RUN/checkpoint.pt where a
+stopped run left off: same shuffles, same optimiser state. Works on a CPU; uses a GPU when one is
+there and --device asks for it, but nothing depends on one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import random
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from collapse_data import Split, load_split, normalise_depth  # noqa: E402
+from collapse_model import CollapseNet, focal_loss, parameters  # noqa: E402
+
+log = logging.getLogger("train")
+
+
+def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | None, device):
+    """Tensors (N, 1, S, S) for depth, target and label; `flip` mirrors chosen samples left to
+    right, which keeps gravity where it is and so keeps every label valid."""
+    d = depth[split.scene_of[idx]]
+    t = split.target[idx].astype(np.float32)
+    y = split.label[idx].astype(np.float32)
+    if flip is not None and flip.any():
+        d, t, y = d.copy(), t.copy(), y.copy()
+        d[flip] = d[flip][:, :, ::-1]
+        t[flip] = t[flip][:, :, ::-1]
+        y[flip] = y[flip][:, :, ::-1]
+    as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).unsqueeze(1).to(device)  # noqa: E731
+    return as_t(d), as_t(t), as_t(y)
+
+
+class Counts:
+    """Pixel counts at a threshold, summed over a split: the metrics of paper 000 Table 1."""
+
+    def __init__(self):
+        self.tp = self.fp = self.fn = self.tn = 0
+
+    def add(self, prob: torch.Tensor, label: torch.Tensor, target: torch.Tensor, threshold=0.5):
+        pred = (prob >= threshold) & (target < 0.5)  # the target itself is never painted
+        truth = label > 0.5
+        self.tp += int((pred & truth).sum())
+        self.fp += int((pred & ~truth).sum())
+        self.fn += int((~pred & truth).sum())
+        self.tn += int((~pred & ~truth).sum())
+
+    def metrics(self) -> dict:
+        total = self.tp + self.fp + self.fn + self.tn
+        return {
+            "pixel_accuracy": (self.tp + self.tn) / max(total, 1),
+            "iou": self.tp / max(self.tp + self.fp + self.fn, 1),
+            "precision": self.tp / max(self.tp + self.fp, 1),
+            "recall": self.tp / max(self.tp + self.fn, 1),
+        }
+
+
+@torch.no_grad()
+def evaluate(net, split: Split, depth: np.ndarray, device, batch_size=64) -> dict:
+    net.eval()
+    counts = Counts()
+    loss_sum = 0.0
+    for start in range(0, len(split), batch_size):
+        idx = np.arange(start, min(start + batch_size, len(split)))
+        d, t, y = batch(split, depth, idx, None, device)
+        logits = net(d, t)
+        loss_sum += float(focal_loss(logits, y)) * len(idx)
+        counts.add(torch.sigmoid(logits), y, t)
+    out = counts.metrics()
+    out["loss"] = loss_sum / len(split)
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--data", required=True, help="dataset folder written by `cairn dataset`")
+    p.add_argument("--work", required=True, help="folder for checkpoints and logs")
+    p.add_argument("--epochs", type=int, default=40, help="most epochs (paper 000: 100)")
+    p.add_argument("--patience", type=int, default=4,
+                   help="stop after this many epochs without a better validation loss")
+    p.add_argument("--batch", type=int, default=24, help="batch size (paper 000: 24)")
+    p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (paper 000: 0.001)")
+    p.add_argument("--lr-factor", type=float, default=0.3,
+                   help="learning rate multiplier after two epochs without a better "
+                        "validation loss")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
+    p.add_argument("--device", default="cpu", help="cpu, or cuda when there is a GPU")
+    p.add_argument("--max-minutes", type=float, default=0,
+                   help="stop cleanly after the epoch that passes this much time (0: no limit)")
+    p.add_argument("--resume", action="store_true", help="continue from WORK/checkpoint.pt")
+    args = p.parse_args()
+
+    os.makedirs(args.work, exist_ok=True)
+    logging.basicConfig(
+        level=logging.INFO,
+        format="%(asctime)s %(message)s",
+        handlers=[logging.StreamHandler(sys.stdout),
+                  logging.FileHandler(os.path.join(args.work, "train.log"))],
+    )
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    device = torch.device(args.device)
+
+    t0 = time.time()
+    train, val = load_split(args.data, "train"), load_split(args.data, "val")
+    train_depth = normalise_depth(train.depth)
+    val_depth = normalise_depth(val.depth)
+    log.info("data: %d train, %d val samples (%.1f s to load)", len(train), len(val),
+             time.time() - t0)
+
+    net = CollapseNet().to(device)
+    opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    # The rate drops when the validation loss stalls; early stopping ends the run after
+    # --patience epochs without improvement, so a drop gets a chance to pay off first.
+    schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=args.lr_factor,
+                                                          patience=1)
+    state = {"epoch": 0, "best_val_loss": float("inf"), "best_epoch": 0, "stale": 0,
+             "history": []}
+    ckpt_path = os.path.join(args.work, "checkpoint.pt")
+    if args.resume and os.path.exists(ckpt_path):
+        ckpt = torch.load(ckpt_path, map_location=device, weights_only=False)
+        net.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        state = ckpt["state"]
+        if "schedule" in ckpt:
+            schedule.load_state_dict(ckpt["schedule"])
+        else:  # a checkpoint from before the schedule: replay its decisions
+            for row in state["history"]:
+                schedule.step(row["val_loss"])
+        log.info("resumed after epoch %d (best validation loss %.5f at epoch %d)",
+                 state["epoch"], state["best_val_loss"], state["best_epoch"])
+    log.info("model: %d parameters; batch %d, lr %g, threads %d", parameters(net), args.batch,
+             args.lr, torch.get_num_threads())
+
+    started = time.time()
+    while state["epoch"] < args.epochs and state["stale"] < args.patience:
+        epoch = state["epoch"] + 1
+        # The epoch's shuffle and flips depend on the seed and the epoch only, so a resumed run
+        # sees what an unbroken one would have.
+        rng = np.random.default_rng(args.seed * 1000 + epoch)
+        order = rng.permutation(len(train))
+        flips = rng.random(len(train)) < 0.5
+        net.train()
+        loss_sum, seen = 0.0, 0
+        epoch_start = tick = time.time()
+        batches = (len(order) + args.batch - 1) // args.batch
+        for b in range(batches):
+            idx = order[b * args.batch:(b + 1) * args.batch]
+            d, t, y = batch(train, train_depth, idx, flips[idx], device)
+            opt.zero_grad(set_to_none=True)
+            loss = focal_loss(net(d, t), y)
+            loss.backward()
+            opt.step()
+            loss_sum += loss.item() * len(idx)
+            seen += len(idx)
+            if time.time() - tick > 60 or b + 1 == batches:
+                log.info("epoch %d: %d/%d samples, loss %.5f, %.0f samples/s", epoch, seen,
+                         len(order), loss_sum / seen, seen / (time.time() - epoch_start))
+                tick = time.time()
+        val_metrics = evaluate(net, val, val_depth, device)
+        row = {"epoch": epoch, "lr": opt.param_groups[0]["lr"], "train_loss": loss_sum / seen,
+               **{f"val_{k}": v for k, v in val_metrics.items()}}
+        schedule.step(val_metrics["loss"])
+        state["history"].append(row)
+        state["epoch"] = epoch
+        if val_metrics["loss"] < state["best_val_loss"]:
+            state.update(best_val_loss=val_metrics["loss"], best_epoch=epoch, stale=0)
+            torch.save({"model": net.state_dict(), "epoch": epoch, "metrics": row},
+                       os.path.join(args.work, "best.pt.tmp"))
+            os.replace(os.path.join(args.work, "best.pt.tmp"), os.path.join(args.work, "best.pt"))
+        else:
+            state["stale"] += 1
+        torch.save({"model": net.state_dict(), "optimizer": opt.state_dict(),
+                    "schedule": schedule.state_dict(), "state": state, "args": vars(args)},
+                   ckpt_path + ".tmp")
+        os.replace(ckpt_path + ".tmp", ckpt_path)
+        with open(os.path.join(args.work, "history.json"), "w") as f:
+            json.dump(state["history"], f, indent=1)
+        log.info("epoch %d done: train loss %.5f, val loss %.5f, val IoU %.3f, pixel acc %.4f, "
+                 "precision %.3f%s", epoch, row["train_loss"], val_metrics["loss"],
+                 val_metrics["iou"], val_metrics["pixel_accuracy"], val_metrics["precision"],
+                 " (best)" if state["best_epoch"] == epoch else "")
+        if args.max_minutes and time.time() - started > args.max_minutes * 60:
+            log.info("time limit reached; --resume carries on")
+            break
+    log.info("finished: best validation loss %.5f at epoch %d", state["best_val_loss"],
+             state["best_epoch"])
+
+
+if __name__ == "__main__":
+    main()
