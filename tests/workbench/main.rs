@@ -353,6 +353,9 @@ fn main_view_snapshot() {
         },
         ..Settings::default()
     };
+    // The learned model loads on a thread of its own and its button is greyed until then: load
+    // it first, so that the picture does not depend on how fast that thread was.
+    cairn_core::collapse::learned::LearnedPredictor::bundled().expect("the bundled model loads");
     let mut wb = Workbench::new(settings, None, None);
     let state = wb.shown_state().unwrap();
     wb.analyse_now(&state);

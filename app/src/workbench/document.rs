@@ -165,7 +165,7 @@ impl PredictorKind {
     }
 
     /// The predictor, or why it is not available. The learned one loads its model on first
-    /// use, which takes a moment: the UI thread asks [`PredictorKind::availability`] instead.
+    /// use, which takes a moment: the UI thread asks [`PredictorKind::build_now`] instead.
     pub fn build(self) -> Result<Arc<dyn CollapsePredictor>, String> {
         match self {
             PredictorKind::Physics => Ok(Arc::new(PhysicsPredictor::default())),
@@ -174,6 +174,13 @@ impl PredictorKind {
                 .map(|p| Arc::new(p) as Arc<dyn CollapsePredictor>)
                 .map_err(|e| e.to_string()),
         }
+    }
+
+    /// The predictor if it can be had without waiting, for the UI thread: the learned one while
+    /// its model is still loading is an error that says so.
+    pub fn build_now(self) -> Result<Arc<dyn CollapsePredictor>, String> {
+        self.availability()?;
+        self.build()
     }
 
     /// Whether the predictor can be used now, without waiting: the learned model starts loading

@@ -586,7 +586,7 @@ impl Workbench {
     /// address, on a worker.
     pub fn open_in_rerun(&mut self, ctx: &egui::Context) {
         let Some(doc) = &self.doc else { return };
-        let predictor = match self.settings.predictor.build() {
+        let predictor = match self.settings.predictor.build_now() {
             Ok(p) => p,
             Err(why) => {
                 self.plan.message = Some(format!("cannot record: {why}"));

@@ -286,7 +286,7 @@ fn make_plan(
 /// Starts planning on a worker.
 pub fn start_planning(wb: &mut Workbench, ctx: &egui::Context) {
     let Some(doc) = &wb.doc else { return };
-    let predictor = match wb.settings.predictor.build() {
+    let predictor = match wb.settings.predictor.build_now() {
         Ok(p) => p,
         Err(why) => {
             wb.plan.message = Some(format!("cannot plan: {why}"));
@@ -407,7 +407,7 @@ pub fn load(wb: &mut Workbench, ctx: &egui::Context) {
             return;
         }
     };
-    let predictor = match wb.settings.predictor.build() {
+    let predictor = match wb.settings.predictor.build_now() {
         Ok(p) => p,
         Err(why) => {
             wb.plan.message = Some(why.to_string());

@@ -1,8 +1,7 @@
 //! The learned predictor's view of a scene: the shelf's part of the frame, depth and masks
 //! resampled to the network's square input, and its output turned back into a scene heatmap,
-//! one probability per object. The
-//! dataset writer uses the same functions, so what the network was trained on and what it is
-//! given are the same by construction.
+//! one probability per object. The dataset writer uses the same functions, so what the network
+//! was trained on and what it is given are the same by construction.
 
 use image::{GrayImage, ImageBuffer, Luma, Pixel};
 use nalgebra::Point3;
@@ -13,9 +12,9 @@ use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, Shelf};
 /// and the form the normalisation reads.
 pub type DepthMm = ImageBuffer<Luma<u16>, Vec<u16>>;
 
-/// The rectangle of the frame the network sees, in pixels. Objects lie inside the shelf, and the
-/// shelf fills well under half of a default frame: cropping to it doubles the resolution the
-/// network gets for the same cost.
+/// The rectangle of the frame the network sees, in pixels. Objects lie inside the shelf, and in a
+/// default 640 x 480 frame the shelf spans 459 x 459 pixels: the crop gives it the whole 128 x
+/// 128 input instead of 92 x 122 of it, for the same cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Crop {
     pub x: u32,
