@@ -465,7 +465,7 @@ pub struct BenchImportArgs {
     json: bool,
 }
 
-fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+pub(crate) fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     let mut times: Vec<f64> = (0..runs.max(1))
         .map(|_| {
             let t = Instant::now();

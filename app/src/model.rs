@@ -7,19 +7,19 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use cairn_core::collapse::CollapsePredictor;
 use cairn_core::collapse::learned::input::{per_object_mean, target_input};
 use cairn_core::collapse::learned::{self, LearnedPredictor};
+use cairn_core::collapse::{CollapsePredictor, Counts, Heatmap};
 use cairn_core::io::write_atomic;
 use cairn_core::render::NoiseModel;
 use cairn_core::scene;
 use cairn_core::synth::dataset::{self, DatasetOptions, Shard, Split};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
-use image::GrayImage;
 use rayon::prelude::*;
 use serde_json::json;
 
+use crate::import::median_ms;
 use crate::progress;
 
 #[derive(Args)]
@@ -149,7 +149,7 @@ pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
     }
     let threshold = model.card().threshold;
     let bar = progress::bar(samples.len() as u64, "samples");
-    let scored: Vec<(String, PixelCounts)> = samples
+    let scored: Vec<(String, Counts)> = samples
         .par_iter()
         .map(|s| {
             let read = |name: &str| {
@@ -167,33 +167,42 @@ pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
             }
             // Scored as the predictor answers: one probability per object.
             let map = per_object_mean(&raw, &masks, s.target);
-            let counts = PixelCounts::of(&map, &target, &label, threshold);
+            // The target's own pixels are 0 in `map`, so they never count as predicted.
+            let map =
+                Heatmap::from_raw(model.size(), model.size(), map).expect("sized like the inputs");
+            let counts = Counts::of(&map, &label, threshold);
             bar.inc(1);
             Ok((s.arrangement.clone(), counts))
         })
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
-    let mut total = PixelCounts::default();
-    let mut by_arrangement: BTreeMap<String, (usize, PixelCounts)> = BTreeMap::new();
+    let mut total = Counts::default();
+    let mut by_arrangement: BTreeMap<String, (usize, Counts)> = BTreeMap::new();
     for (arrangement, c) in &scored {
         total.add(c);
         let entry = by_arrangement.entry(arrangement.clone()).or_default();
         entry.0 += 1;
         entry.1.add(c);
     }
+    let all = Ratios::of(&total);
+    let by_arrangement: BTreeMap<String, (usize, Ratios)> = by_arrangement
+        .into_iter()
+        .map(|(k, (n, c))| (k, (n, Ratios::of(&c))))
+        .collect();
     let report = json!({
         "dataset": args.dataset,
         "split": args.split.name(),
         "samples": scored.len(),
         "threshold": threshold,
-        "pixel_accuracy": total.accuracy(),
-        "iou": total.iou(),
-        "precision": total.precision(),
-        "recall": total.recall(),
-        "by_arrangement": by_arrangement.iter().map(|(k, (n, c))| (k.clone(), json!({
-            "samples": n, "pixel_accuracy": c.accuracy(), "iou": c.iou(),
-            "precision": c.precision(), "recall": c.recall(),
-        }))).collect::<serde_json::Map<_, _>>(),
+        "pixel_accuracy": all.pixel_accuracy,
+        "iou": all.iou,
+        "precision": all.precision,
+        "recall": all.recall,
+        "by_arrangement": by_arrangement.iter().map(|(k, (n, r))| {
+            let mut entry = json!(r);
+            entry["samples"] = json!(n);
+            (k.clone(), entry)
+        }).collect::<serde_json::Map<_, _>>(),
     });
     if args.json {
         println!("{report}");
@@ -202,73 +211,46 @@ pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
             "{} samples of {}: pixel accuracy {:.4}, IoU {:.3}, precision {:.3}, recall {:.3}",
             scored.len(),
             args.split,
-            total.accuracy(),
-            total.iou(),
-            total.precision(),
-            total.recall()
+            all.pixel_accuracy,
+            all.iou,
+            all.precision,
+            all.recall
         );
-        for (k, (n, c)) in &by_arrangement {
+        for (k, (n, r)) in &by_arrangement {
             println!(
                 "  {k:<8} {n:>5} samples: pixel accuracy {:.4}, IoU {:.3}, precision {:.3}",
-                c.accuracy(),
-                c.iou(),
-                c.precision()
+                r.pixel_accuracy, r.iou, r.precision
             );
         }
     }
     Ok(())
 }
 
-/// Pixel counts of a thresholded map against a label, the target's own pixels left unpainted as
-/// every predictor leaves them: the metrics of paper 000 Table 1.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct PixelCounts {
-    tp: u64,
-    fp: u64,
-    fn_: u64,
-    tn: u64,
+/// The ratios of pooled pixel counts, as `cairn eval-model` has reported them since it was
+/// written: with recall, and a ratio with nothing under it is 0 (`Counts::metrics` says 1).
+#[derive(serde::Serialize)]
+struct Ratios {
+    pixel_accuracy: f64,
+    iou: f64,
+    precision: f64,
+    recall: f64,
 }
 
-impl PixelCounts {
-    fn of(map: &[f32], target: &GrayImage, label: &GrayImage, threshold: f32) -> Self {
-        let mut c = PixelCounts::default();
-        for ((&p, &t), &l) in map.iter().zip(target.as_raw()).zip(label.as_raw()) {
-            let predicted = p >= threshold && t < 128;
-            match (predicted, l >= 128) {
-                (true, true) => c.tp += 1,
-                (true, false) => c.fp += 1,
-                (false, true) => c.fn_ += 1,
-                (false, false) => c.tn += 1,
-            }
+impl Ratios {
+    fn of(c: &Counts) -> Self {
+        let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        let (tp, tn, fp, fn_) = (
+            c.true_positive,
+            c.true_negative,
+            c.false_positive,
+            c.false_negative,
+        );
+        Ratios {
+            pixel_accuracy: ratio(tp + tn, tp + tn + fp + fn_),
+            iou: ratio(tp, tp + fp + fn_),
+            precision: ratio(tp, tp + fp),
+            recall: ratio(tp, tp + fn_),
         }
-        c
-    }
-
-    fn add(&mut self, o: &PixelCounts) {
-        self.tp += o.tp;
-        self.fp += o.fp;
-        self.fn_ += o.fn_;
-        self.tn += o.tn;
-    }
-
-    fn ratio(a: u64, b: u64) -> f64 {
-        if b == 0 { 0.0 } else { a as f64 / b as f64 }
-    }
-
-    fn accuracy(&self) -> f64 {
-        Self::ratio(self.tp + self.tn, self.tp + self.fp + self.fn_ + self.tn)
-    }
-
-    fn iou(&self) -> f64 {
-        Self::ratio(self.tp, self.tp + self.fp + self.fn_)
-    }
-
-    fn precision(&self) -> f64 {
-        Self::ratio(self.tp, self.tp + self.fp)
-    }
-
-    fn recall(&self) -> f64 {
-        Self::ratio(self.tp, self.tp + self.fn_)
     }
 }
 
@@ -312,17 +294,18 @@ pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
         bail!("the scene has no objects to predict for");
     }
     let runs = args.runs.max(1);
-    // Warm up: the first run pays for page faults and lazy kernel selection.
-    model.predict_all(&scene)?;
-    let scene_ms = median_ms(runs, || model.predict_all(&scene).map(|_| ()))?;
     let target = scene.objects[0].id;
-    let single_ms = median_ms(runs, || model.predict(&scene, target).map(|_| ()))?;
     let view = model.view(&scene);
-    let (depth, mask) = (
-        &view.depth,
-        target_input(&scene.masks, view.crop, target, model.size()),
-    );
-    let network_ms = median_ms(runs, || model.run(depth, &mask).map(|_| ()))?;
+    let mask = target_input(&scene.masks, view.crop, target, model.size());
+    // Each call once untimed: it reports any error, and pays for page faults and lazy kernel
+    // selection; the timed repetitions cannot fail after that.
+    model.predict_all(&scene)?;
+    model.predict(&scene, target)?;
+    model.run(&view.depth, &mask)?;
+    const RAN: &str = "the same call succeeded just before";
+    let scene_ms = median_ms(runs, || drop(model.predict_all(&scene).expect(RAN)));
+    let single_ms = median_ms(runs, || drop(model.predict(&scene, target).expect(RAN)));
+    let network_ms = median_ms(runs, || drop(model.run(&view.depth, &mask).expect(RAN)));
     let report = json!({
         "ms_per_map": scene_ms / objects as f64,
         "ms_per_scene": scene_ms,
@@ -344,15 +327,4 @@ pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn median_ms<E>(runs: usize, mut f: impl FnMut() -> Result<(), E>) -> Result<f64, E> {
-    let mut times = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let start = Instant::now();
-        f()?;
-        times.push(start.elapsed().as_secs_f64() * 1000.0);
-    }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
 }

@@ -84,15 +84,7 @@ pub fn collapse_masks(
     let boxes = require_boxes(scene, "physics")?;
     Ok(removals(&scene.shelf, &boxes, &ids(&boxes), sim)
         .iter()
-        .map(|r| {
-            let moved: Vec<ObjectId> = r
-                .motions
-                .iter()
-                .filter(|m| m.displacement > threshold)
-                .map(|m| m.id)
-                .collect();
-            (r.target, mask_of_objects(&scene.masks, &moved))
-        })
+        .map(|r| (r.target, mask_of_objects(&scene.masks, &r.moved(threshold))))
         .collect())
 }
 

@@ -535,6 +535,17 @@ pub struct Removal {
     pub after: Vec<(ObjectId, OrientedBox)>,
 }
 
+impl Removal {
+    /// The objects whose centre moved more than `threshold` metres, in id order.
+    pub fn moved(&self, threshold: f64) -> Vec<ObjectId> {
+        self.motions
+            .iter()
+            .filter(|m| m.displacement > threshold)
+            .map(|m| m.id)
+            .collect()
+    }
+}
+
 /// Removes `target` from a (settled) arrangement and lets the rest settle.
 pub fn simulate_removal(
     shelf: &Shelf,

@@ -18,7 +18,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Arrangement, BuildOptions, GenerateError, GenerateOptions, generate};
-use crate::collapse::learned::input::{Crop, binary, depth_input, resample_nearest, target_input};
+use crate::collapse::learned::input::{Crop, depth_input, resample_nearest};
+use crate::collapse::mask_of_objects;
 use crate::collapse::physics::PhysicsPredictor;
 use crate::io::write_atomic;
 use crate::render::NoiseModel;
@@ -422,16 +423,12 @@ fn write_scene(
     let sim = PhysicsPredictor::default().sim;
     let mut samples = Vec::with_capacity(targets.len());
     for removal in removals(&scene.shelf, &boxes, &targets, &sim) {
-        let collapsed: Vec<ObjectId> = removal
-            .motions
-            .iter()
-            .filter(|m| m.displacement > COLLAPSE_THRESHOLD)
-            .map(|m| m.id)
-            .collect();
+        let collapsed = removal.moved(COLLAPSE_THRESHOLD);
         let target_file = format!("{stem}-{:02}-target.png", removal.target);
         let label_file = format!("{stem}-{:02}-label.png", removal.target);
-        let target = target_input(&scene.masks, crop, removal.target, opts.size);
-        let label = binary(&small_masks, |id| collapsed.contains(&id));
+        // Both from the masks resampled once for the scene (what `target_input` would redo).
+        let target = mask_of_objects(&small_masks, &[removal.target]);
+        let label = mask_of_objects(&small_masks, &collapsed);
         write_png(dir, &target_file, target.as_raw(), opts.size, false)?;
         write_png(dir, &label_file, label.as_raw(), opts.size, false)?;
         samples.push(Sample {

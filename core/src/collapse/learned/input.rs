@@ -6,6 +6,7 @@
 use image::{GrayImage, ImageBuffer, Luma, Pixel};
 use nalgebra::Point3;
 
+use crate::collapse::mask_of_objects;
 use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, Shelf};
 
 /// Depth in whole millimetres, 0 for no return: the form depth takes in the dataset's PNG files
@@ -124,18 +125,7 @@ pub fn depth_input(depth: &DepthImage, crop: Crop, side: u32) -> DepthMm {
 
 /// A binary mask (255 on `target`, 0 elsewhere) of `crop` resampled to `side`.
 pub fn target_input(masks: &LabelImage, crop: Crop, target: ObjectId, side: u32) -> GrayImage {
-    let small = resample_nearest(masks, crop, side);
-    binary(&small, |id| id == target)
-}
-
-/// 255 where `keep` holds for the pixel's id, 0 elsewhere.
-pub fn binary(masks: &LabelImage, keep: impl Fn(ObjectId) -> bool) -> GrayImage {
-    let data = masks
-        .as_raw()
-        .iter()
-        .map(|&id| if id != 0 && keep(id) { 255 } else { 0 })
-        .collect();
-    GrayImage::from_raw(masks.width(), masks.height(), data).expect("same size")
+    mask_of_objects(&resample_nearest(masks, crop, side), &[target])
 }
 
 /// How depth in millimetres becomes the network's depth channel: near objects bright, far ones

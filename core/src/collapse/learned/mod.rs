@@ -17,10 +17,13 @@ use serde::Deserialize;
 use tract_onnx::prelude::*;
 
 use self::input::{
-    Crop, DepthMm, DepthNormalisation, bilinear_at, binary, depth_input, mask_channel,
-    object_means, resample_nearest,
+    Crop, DepthMm, DepthNormalisation, bilinear_at, depth_input, mask_channel, object_means,
+    resample_nearest,
 };
-use super::{CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, require_target};
+use super::{
+    CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, mask_of_objects,
+    require_target,
+};
 use crate::scene::{LabelImage, ObjectId, Scene};
 
 /// The shipped model and its card.
@@ -277,7 +280,7 @@ impl LearnedPredictor {
         target: ObjectId,
     ) -> Result<Heatmap, PredictError> {
         let side = self.size();
-        let raw = self.run(&view.depth, &binary(&view.masks, |id| id == target))?;
+        let raw = self.run(&view.depth, &mask_of_objects(&view.masks, &[target]))?;
         let means = object_means(&raw, &view.masks, target);
         let mut probability = std::collections::BTreeMap::new();
         for o in &scene.objects {
