@@ -254,6 +254,25 @@ impl Ratios {
     }
 }
 
+fn export_split(dir: &Path, path: Option<&Path>, model: &LearnedPredictor) -> Result<()> {
+    let bytes: Cow<[u8]> = match path {
+        Some(p) => {
+            Cow::Owned(std::fs::read(p).with_context(|| format!("reading {}", p.display()))?)
+        }
+        None => Cow::Borrowed(learned::BUNDLED_MODEL),
+    };
+    let card = &model.card().input;
+    let parts = learned::split::split_files(&bytes, &card.depth.name, &card.target.name)
+        .context("decoding the model")?
+        .context("the model cannot be cut in two: it runs whole")?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (name, part) in ["scene.onnx", "target.onnx"].iter().zip(parts) {
+        let path = dir.join(name);
+        write_atomic(&path, &part).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 fn save_npy(path: &Path, map: &[f32], side: u32) -> Result<()> {
     let bytes = learned::npy(map, side)?;
     write_atomic(path, &bytes).with_context(|| format!("writing {}", path.display()))
@@ -270,6 +289,10 @@ pub struct BenchPredictArgs {
     /// Timed repetitions; the median is reported.
     #[arg(long, default_value_t = 20)]
     runs: usize,
+    /// Also write the model's two parts, as Cairn cuts it, to DIR/scene.onnx and
+    /// DIR/target.onnx, for a second runtime to run the same work.
+    #[arg(long, value_name = "DIR")]
+    export_split: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -293,25 +316,38 @@ pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
     if objects == 0 {
         bail!("the scene has no objects to predict for");
     }
+    if let Some(dir) = &args.export_split {
+        export_split(dir, args.model.as_deref(), &model)?;
+    }
     let runs = args.runs.max(1);
     let target = scene.objects[0].id;
-    let view = model.view(&scene);
+    let view = model.view(&scene)?;
     let mask = target_input(&scene.masks, view.crop, target, model.size());
     // Each call once untimed: it reports any error, and pays for page faults and lazy kernel
     // selection; the timed repetitions cannot fail after that.
     model.predict_all(&scene)?;
     model.predict(&scene, target)?;
     model.run(&view.depth, &mask)?;
+    model.scene_features(&view.depth)?;
+    model.run_target(&view.features, &mask)?;
     const RAN: &str = "the same call succeeded just before";
     let scene_ms = median_ms(runs, || drop(model.predict_all(&scene).expect(RAN)));
     let single_ms = median_ms(runs, || drop(model.predict(&scene, target).expect(RAN)));
     let network_ms = median_ms(runs, || drop(model.run(&view.depth, &mask).expect(RAN)));
+    let scene_part_ms = median_ms(runs, || {
+        drop(model.scene_features(&view.depth).expect(RAN));
+    });
+    let target_part_ms = median_ms(runs, || {
+        drop(model.run_target(&view.features, &mask).expect(RAN));
+    });
     let report = json!({
         "ms_per_map": scene_ms / objects as f64,
         "ms_per_scene": scene_ms,
         "objects": objects,
         "ms_single_map": single_ms,
         "ms_network": network_ms,
+        "ms_network_scene_part": scene_part_ms,
+        "ms_network_target_part": target_part_ms,
         "threads": rayon::current_num_threads(),
         "input": model.size(),
         "runs": runs,
@@ -321,7 +357,8 @@ pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
     } else {
         println!(
             "{objects} objects: {scene_ms:.2} ms per scene, {:.2} ms per map ({} threads); \
-             one map alone {single_ms:.2} ms, the network alone {network_ms:.2} ms",
+             one map alone {single_ms:.2} ms, the network alone {network_ms:.2} ms \
+             ({scene_part_ms:.2} ms once per scene, {target_part_ms:.2} ms per target)",
             scene_ms / objects as f64,
             rayon::current_num_threads()
         );

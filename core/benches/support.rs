@@ -3,8 +3,8 @@
 
 use cairn_core::collapse::CollapsePredictor;
 use cairn_core::collapse::geometric::GeometricPredictor;
-use cairn_core::collapse::learned::LearnedPredictor;
 use cairn_core::collapse::learned::input::target_input;
+use cairn_core::collapse::learned::{BUNDLED_CARD, BUNDLED_MODEL, Cut, LearnedPredictor};
 use cairn_core::collapse::physics::PhysicsPredictor;
 use cairn_core::scene::{OrientedBox, Scene, Shelf};
 use cairn_core::support::{SupportConfig, analyse};
@@ -68,15 +68,31 @@ fn support(c: &mut Criterion) {
     }
 }
 
-/// The learned predictor's parts: one network pass, one heatmap with its pre- and
-/// post-processing, and every heatmap of a ten-object scene (spread over the cores).
+/// The learned predictor's parts: one network pass (the graph whole, and cut in its scene and
+/// target parts), one heatmap with its pre- and post-processing, and every heatmap of a
+/// ten-object scene (spread over the cores).
 fn learned(c: &mut Criterion) {
     let model = LearnedPredictor::bundled().expect("the bundled model loads");
+    let whole = LearnedPredictor::from_bytes_cut(BUNDLED_MODEL, BUNDLED_CARD, Cut::Never)
+        .expect("the bundled model loads whole");
     let scene = ten();
-    let view = model.view(&scene);
+    let view = model.view(&scene).expect("the scene predicts");
     let mask = target_input(&scene.masks, view.crop, 1, model.size());
-    c.bench_function("learned, network pass", |b| {
+    c.bench_function("learned, network pass, whole graph", |b| {
+        b.iter(|| whole.run(&view.depth, &mask).expect("the inputs fit"))
+    });
+    c.bench_function("learned, network pass, cut", |b| {
         b.iter(|| model.run(&view.depth, &mask).expect("the inputs fit"))
+    });
+    c.bench_function("learned, network, scene part", |b| {
+        b.iter(|| model.scene_features(&view.depth).expect("the inputs fit"))
+    });
+    c.bench_function("learned, network, target part", |b| {
+        b.iter(|| {
+            model
+                .run_target(&view.features, &mask)
+                .expect("the inputs fit")
+        })
     });
     c.bench_function("learned, one heatmap", |b| {
         b.iter(|| model.predict(&scene, 1).expect("object 1 exists"))

@@ -6,6 +6,9 @@ Writes a small dataset with `cairn dataset`, has `cairn eval-model --save-maps` 
 raw output for every sample, and runs onnxruntime on the same model with the inputs prepared by
 the training code's own loader (training/collapse_data.py). So it checks both the runtimes and
 that Cairn prepares depth and masks exactly as training did: every map must agree within 1e-4.
+Cairn runs the network cut in two (the depth-only part once per scene); the two parts, as
+`cairn bench predict --export-split` writes them, must also give onnxruntime the whole model's
+maps, so the cut is checked by a runtime that did not make it.
 """
 
 import json
@@ -37,7 +40,16 @@ def main() -> None:
                     "--size", str(size)], check=True)
     session = ort.InferenceSession(os.path.join(ROOT, "assets", card["model"]),
                                    providers=["CPUExecutionProvider"])
+    parts = os.path.join(work, "parts")
+    subprocess.run([cairn, "bench", "predict", "--runs", "1", "--export-split", parts],
+                   check=True, capture_output=True)
+    scene_part = ort.InferenceSession(os.path.join(parts, "scene.onnx"),
+                                      providers=["CPUExecutionProvider"])
+    target_part = ort.InferenceSession(os.path.join(parts, "target.onnx"),
+                                       providers=["CPUExecutionProvider"])
+    links = [i.name for i in target_part.get_inputs()[1:]]
     worst = 0.0
+    worst_cut = 0.0
     compared = 0
     splits = sorted({s["split"] for s in read_index(data)})
     for split in splits:
@@ -53,6 +65,9 @@ def main() -> None:
             d = depth[arrays.scene_of[i]][None, None]
             t = arrays.target[i].astype(np.float32)[None, None]
             (ours,) = session.run(None, {"depth": d, "target": t})
+            features = scene_part.run(None, {"depth": d})
+            (cut,) = target_part.run(None, {"target": t, **dict(zip(links, features))})
+            worst_cut = max(worst_cut, float(np.abs(ours - cut).max()))
             theirs = np.load(os.path.join(maps, f"{s['scene']:06}-{s['target']:02}.npy"))
             assert theirs.shape == (size, size) and theirs.dtype == np.float32, theirs.shape
             diff = float(np.abs(ours[0, 0] - theirs).max())
@@ -60,8 +75,9 @@ def main() -> None:
             compared += 1
             assert diff <= TOLERANCE, f"{s['target_mask']}: tract and onnxruntime differ by {diff}"
     assert compared >= 30, compared
+    assert worst_cut <= TOLERANCE, f"the network cut in two differs by {worst_cut}"
     print(f"{compared} heatmaps: tract and onnxruntime {ort.__version__} agree within {worst:.2e}"
-          f" (tolerance {TOLERANCE})")
+          f" (tolerance {TOLERANCE}); onnxruntime on the two parts within {worst_cut:.2e}")
 
 
 if __name__ == "__main__":

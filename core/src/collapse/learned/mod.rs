@@ -7,6 +7,7 @@
 //! inference reads the same numbers training used.
 
 pub mod input;
+pub mod split;
 
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
@@ -81,12 +82,139 @@ fn onnx_error(e: impl std::fmt::Display) -> ModelError {
 
 #[derive(Clone)]
 pub struct LearnedPredictor {
-    plan: Arc<TypedRunnableModel>,
+    network: Network,
     card: ModelCard,
     normalisation: DepthNormalisation,
-    /// Input positions of the depth and target tensors in the graph.
-    depth_slot: usize,
-    target_slot: usize,
+}
+
+type Plan = Arc<TypedRunnableModel>;
+
+/// The network as tract runs it.
+#[derive(Clone)]
+enum Network {
+    /// Cut in two (`split`): the scene part runs once per scene, the target part per target.
+    Split {
+        scene: Plan,
+        target: Plan,
+        /// Where each of the target part's inputs after the mask comes from.
+        links: Vec<Link>,
+    },
+    /// A graph that cannot be cut runs whole for every target.
+    Whole {
+        plan: Plan,
+        /// Input positions of the depth and target tensors in the graph.
+        depth_slot: usize,
+        target_slot: usize,
+    },
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Link {
+    /// The normalised depth itself.
+    Depth,
+    /// An output of the scene part.
+    Scene(usize),
+}
+
+/// Whether a model is cut in two for inference; `Never` is the reference the cut is checked
+/// and measured against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cut {
+    WhereSafe,
+    Never,
+}
+
+/// What the network computed from a scene's depth, shared by all of the scene's targets.
+#[derive(Clone)]
+pub struct SceneFeatures {
+    depth: TValue,
+    scene: TVec<TValue>,
+}
+
+impl std::fmt::Debug for SceneFeatures {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SceneFeatures")
+            .field("tensors", &(1 + self.scene.len()))
+            .finish()
+    }
+}
+
+fn optimised(model: InferenceModel) -> Result<Plan, ModelError> {
+    model
+        .into_optimized()
+        .map_err(onnx_error)?
+        .into_runnable()
+        .map_err(onnx_error)
+}
+
+impl Network {
+    fn build(
+        proto: &tract_onnx::pb::ModelProto,
+        depth: &str,
+        target: &str,
+        side: usize,
+        cut: Cut,
+    ) -> Result<Self, ModelError> {
+        let onnx = tract_onnx::onnx();
+        let input = || InferenceFact::from(f32::fact([1, 1, side, side]));
+        let split = match cut {
+            Cut::WhereSafe => split::split(proto, depth, target),
+            Cut::Never => None,
+        };
+        let Some(split) = split else {
+            let mut model = onnx.model_for_proto_model(proto).map_err(onnx_error)?;
+            let names: Vec<String> = model
+                .input_outlets()
+                .map_err(onnx_error)?
+                .iter()
+                .map(|o| model.node(o.node).name.clone())
+                .collect();
+            let slot = |name: &str| {
+                names
+                    .iter()
+                    .position(|n| n == name)
+                    .ok_or_else(|| ModelError::Onnx(format!("no input '{name}'")))
+            };
+            let (depth_slot, target_slot) = (slot(depth)?, slot(target)?);
+            for s in [depth_slot, target_slot] {
+                model = model.with_input_fact(s, input()).map_err(onnx_error)?;
+            }
+            return Ok(Network::Whole {
+                plan: optimised(model)?,
+                depth_slot,
+                target_slot,
+            });
+        };
+        let scene = onnx
+            .model_for_proto_model(&split.scene)
+            .and_then(|m| m.with_input_fact(0, input()))
+            .map_err(onnx_error)?;
+        let scene = optimised(scene)?;
+        let mut target_model = onnx
+            .model_for_proto_model(&split.target)
+            .and_then(|m| m.with_input_fact(0, input()))
+            .map_err(onnx_error)?;
+        let mut links = Vec::with_capacity(split.links.len());
+        let mut outputs = 0;
+        for (i, name) in split.links.iter().enumerate() {
+            let (link, fact) = if *name == split.depth {
+                (Link::Depth, input())
+            } else {
+                let fact = scene.model().output_fact(outputs).map_err(onnx_error)?;
+                outputs += 1;
+                (Link::Scene(outputs - 1), InferenceFact::from(fact.clone()))
+            };
+            target_model = target_model
+                .with_input_fact(1 + i, fact)
+                .map_err(onnx_error)?;
+            links.push(link);
+        }
+        Ok(Network::Split {
+            scene,
+            target: optimised(target_model)?,
+            links,
+        })
+    }
 }
 
 impl std::fmt::Debug for LearnedPredictor {
@@ -137,6 +265,11 @@ impl LearnedPredictor {
     }
 
     pub fn from_bytes(model: &[u8], card: &str) -> Result<Self, ModelError> {
+        Self::from_bytes_cut(model, card, Cut::WhereSafe)
+    }
+
+    /// As [`LearnedPredictor::from_bytes`], choosing whether the network is cut in two.
+    pub fn from_bytes_cut(model: &[u8], card: &str, cut: Cut) -> Result<Self, ModelError> {
         let card: ModelCard =
             serde_json::from_str(card).map_err(|e| ModelError::Card(e.to_string()))?;
         if card.format != CARD_FORMAT {
@@ -157,51 +290,45 @@ impl LearnedPredictor {
                 "input.depth: near_mm {near} and far_mm {far} are not a range"
             )));
         }
-        let mut model = tract_onnx::onnx()
-            .model_for_read(&mut std::io::Cursor::new(model))
+        let proto = tract_onnx::onnx()
+            .proto_model_for_read(&mut std::io::Cursor::new(model))
             .map_err(onnx_error)?;
-        let names: Vec<String> = model
-            .input_outlets()
-            .map_err(onnx_error)?
+        let graph = proto
+            .graph
+            .as_ref()
+            .ok_or_else(|| ModelError::Onnx("the file holds no graph".into()))?;
+        let names: Vec<&str> = graph
+            .input
             .iter()
-            .map(|o| model.node(o.node).name.clone())
+            .map(|i| i.name.as_str())
+            .filter(|n| !graph.initializer.iter().any(|t| t.name == *n))
             .collect();
-        let slot = |name: &str| {
-            names.iter().position(|n| n == name).ok_or_else(|| {
-                ModelError::Card(format!(
+        for name in [&card.input.depth.name, &card.input.target.name] {
+            if !names.contains(&name.as_str()) {
+                return Err(ModelError::Card(format!(
                     "the model has no input '{name}' (it has {names:?})"
-                ))
-            })
-        };
-        let (depth_slot, target_slot) = (
-            slot(&card.input.depth.name)?,
-            slot(&card.input.target.name)?,
-        );
+                )));
+            }
+        }
         if names.len() != 2 {
             return Err(ModelError::Onnx(format!(
                 "expected two inputs, found {names:?}"
             )));
         }
-        let shape = [1, 1, side as usize, side as usize];
-        for s in [depth_slot, target_slot] {
-            model = model
-                .with_input_fact(s, f32::fact(shape).into())
-                .map_err(onnx_error)?;
-        }
-        let plan = model
-            .into_optimized()
-            .map_err(onnx_error)?
-            .into_runnable()
-            .map_err(onnx_error)?;
+        let network = Network::build(
+            &proto,
+            &card.input.depth.name,
+            &card.input.target.name,
+            side as usize,
+            cut,
+        )?;
         Ok(Self {
-            plan,
+            network,
             normalisation: DepthNormalisation {
                 near_mm: near,
                 far_mm: far,
             },
             card,
-            depth_slot,
-            target_slot,
         })
     }
 
@@ -216,34 +343,90 @@ impl LearnedPredictor {
 
     /// Runs the network on inputs already at its size: collapse probabilities, row-major.
     pub fn run(&self, depth: &DepthMm, target: &GrayImage) -> Result<Vec<f32>, PredictError> {
-        let side = self.size();
-        let got = (
-            depth.width(),
-            depth.height(),
-            target.width(),
-            target.height(),
-        );
-        if got != (side, side, side, side) {
+        self.run_target(&self.scene_features(depth)?, target)
+    }
+
+    fn input_tensor(&self, what: &str, data: Vec<f32>) -> Result<TValue, PredictError> {
+        let side = self.size() as usize;
+        if data.len() != side * side {
             return Err(PredictError::Model(format!(
-                "inputs of {}x{} and {}x{} for a {side}x{side} model",
-                got.0, got.1, got.2, got.3
+                "{what} input of {} values for a {side}x{side} model",
+                data.len()
             )));
         }
-        let shape = [1, 1, side as usize, side as usize];
-        let tensor = |data: Vec<f32>| {
-            Tensor::from_shape(&shape, &data).map_err(|e| PredictError::Model(e.to_string()))
+        Tensor::from_shape(&[1, 1, side, side], &data)
+            .map(Tensor::into_tvalue)
+            .map_err(|e| PredictError::Model(e.to_string()))
+    }
+
+    /// The part of the network that reads only the depth (already at the network's size),
+    /// computed once for all of a scene's targets.
+    pub fn scene_features(&self, depth: &DepthMm) -> Result<SceneFeatures, PredictError> {
+        let side = self.size();
+        if depth.dimensions() != (side, side) {
+            return Err(PredictError::Model(format!(
+                "a depth input of {}x{} for a {side}x{side} model",
+                depth.width(),
+                depth.height()
+            )));
+        }
+        let depth = self.input_tensor("depth", self.normalisation.apply(depth))?;
+        let scene = match &self.network {
+            Network::Split { scene, .. } => scene
+                .run(tvec![depth.clone()])
+                .map_err(|e| PredictError::Model(format!("{e:#}")))?,
+            Network::Whole { .. } => tvec![],
         };
-        let depth = tensor(self.normalisation.apply(depth))?.into_tvalue();
-        let target = tensor(mask_channel(target))?.into_tvalue();
-        let inputs: TVec<TValue> = if self.depth_slot < self.target_slot {
-            tvec![depth, target]
-        } else {
-            tvec![target, depth]
-        };
-        let outputs = self
-            .plan
-            .run(inputs)
-            .map_err(|e| PredictError::Model(format!("{e:#}")))?;
+        Ok(SceneFeatures { depth, scene })
+    }
+
+    /// One target's collapse probabilities (row-major, at the network's size) from the scene's
+    /// features and the target's mask.
+    pub fn run_target(
+        &self,
+        features: &SceneFeatures,
+        target: &GrayImage,
+    ) -> Result<Vec<f32>, PredictError> {
+        let side = self.size();
+        if target.dimensions() != (side, side) {
+            return Err(PredictError::Model(format!(
+                "a target input of {}x{} for a {side}x{side} model",
+                target.width(),
+                target.height()
+            )));
+        }
+        let target = self.input_tensor("target", mask_channel(target))?;
+        let outputs = match &self.network {
+            Network::Split {
+                target: plan,
+                links,
+                ..
+            } => {
+                let mut inputs: TVec<TValue> = tvec![target];
+                for link in links {
+                    inputs.push(match link {
+                        Link::Depth => features.depth.clone(),
+                        Link::Scene(i) => features.scene.get(*i).cloned().ok_or_else(|| {
+                            PredictError::Model("scene features of another model".into())
+                        })?,
+                    });
+                }
+                plan.run(inputs)
+            }
+            Network::Whole {
+                plan,
+                depth_slot,
+                target_slot,
+            } => {
+                let depth = features.depth.clone();
+                plan.run(if depth_slot < target_slot {
+                    tvec![depth, target]
+                } else {
+                    tvec![target, depth]
+                })
+            }
+        }
+        .map_err(|e| PredictError::Model(format!("{e:#}")))?;
         let out = outputs
             .first()
             .ok_or_else(|| PredictError::Model("no output".into()))?;
@@ -251,7 +434,7 @@ impl LearnedPredictor {
             .try_as_plain_ram()
             .and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec))
             .map_err(|e| PredictError::Model(e.to_string()))?;
-        if values.len() != shape.iter().product::<usize>() {
+        if values.len() != (side * side) as usize {
             return Err(PredictError::Model(format!(
                 "output of {} values for a {side}x{side} map",
                 values.len()
@@ -260,15 +443,18 @@ impl LearnedPredictor {
         Ok(values)
     }
 
-    /// The scene as the network sees it, prepared once for all its targets.
-    pub fn view(&self, scene: &Scene) -> View {
+    /// The scene as the network sees it, prepared once for all its targets: the inputs at the
+    /// network's size and the network's depth-only part.
+    pub fn view(&self, scene: &Scene) -> Result<View, PredictError> {
         let crop = Crop::of_shelf(&scene.camera, &scene.shelf);
-        View {
+        let depth = depth_input(&scene.depth, crop, self.size());
+        Ok(View {
             crop,
-            depth: depth_input(&scene.depth, crop, self.size()),
+            features: self.scene_features(&depth)?,
+            depth,
             masks: resample_nearest(&scene.masks, crop, self.size()),
             pixels: ObjectPixels::new(&scene.masks),
-        }
+        })
     }
 
     /// One target's heatmap: the network's output averaged over each object's pixels at the
@@ -280,7 +466,7 @@ impl LearnedPredictor {
         target: ObjectId,
     ) -> Result<Heatmap, PredictError> {
         let side = self.size();
-        let raw = self.run(&view.depth, &mask_of_objects(&view.masks, &[target]))?;
+        let raw = self.run_target(&view.features, &mask_of_objects(&view.masks, &[target]))?;
         let means = object_means(&raw, &view.masks, target);
         let mut probability = std::collections::BTreeMap::new();
         for o in &scene.objects {
@@ -312,6 +498,7 @@ impl LearnedPredictor {
 pub struct View {
     pub crop: Crop,
     pub depth: DepthMm,
+    pub features: SceneFeatures,
     pub masks: LabelImage,
     pixels: ObjectPixels,
 }
@@ -332,12 +519,12 @@ impl CollapsePredictor for LearnedPredictor {
 
     fn predict(&self, scene: &Scene, target: ObjectId) -> Result<Heatmap, PredictError> {
         require_target(scene, target)?;
-        self.predict_in(scene, &self.view(scene), target)
+        self.predict_in(scene, &self.view(scene)?, target)
     }
 
     /// The scene is prepared once; the targets run in parallel, one network pass each.
     fn predict_all(&self, scene: &Scene) -> Result<Vec<Prediction>, PredictError> {
-        let view = self.view(scene);
+        let view = self.view(scene)?;
         scene
             .objects
             .par_iter()
@@ -397,6 +584,43 @@ mod tests {
             model.predict(&scene, 9),
             Err(PredictError::UnknownTarget(9))
         );
+    }
+
+    #[test]
+    fn the_network_cut_in_two_answers_as_the_whole_one() {
+        let cut = LearnedPredictor::bundled().unwrap();
+        let whole =
+            LearnedPredictor::from_bytes_cut(BUNDLED_MODEL, BUNDLED_CARD, Cut::Never).unwrap();
+        assert!(matches!(cut.network, Network::Split { .. }));
+        assert!(matches!(whole.network, Network::Whole { .. }));
+        let side = cut.size();
+        // A depth with steps and slopes across the whole range, and two targets.
+        let depth = DepthMm::from_fn(side, side, |x, y| {
+            let step = if (x / 16 + y / 24) % 2 == 0 { 0 } else { 120 };
+            image::Luma([(380 + 2 * x + y + step) as u16])
+        });
+        let features = cut.scene_features(&depth).unwrap();
+        let mut collapsing = 0;
+        for (x0, y0) in [(20, 70), (64, 40)] {
+            let target = GrayImage::from_fn(side, side, |x, y| {
+                let inside = (x0..x0 + 30).contains(&x) && (y0..y0 + 24).contains(&y);
+                image::Luma([if inside { 255 } else { 0 }])
+            });
+            let a = cut.run_target(&features, &target).unwrap();
+            let b = whole.run(&depth, &target).unwrap();
+            assert_eq!(a, cut.run(&depth, &target).unwrap());
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max);
+            assert!(worst < 1e-5, "largest difference {worst}");
+            collapsing += b.iter().filter(|&&p| p > 0.5).count();
+        }
+        // Not a vacuous comparison: the maps say something.
+        assert!(collapsing > 0);
+        let small = DepthMm::new(side / 2, side / 2);
+        assert!(cut.scene_features(&small).is_err());
     }
 
     #[test]
