@@ -109,6 +109,19 @@ enum BenchCommand {
     Predict(model::BenchPredictArgs),
 }
 
+/// Rust starts programs with SIGPIPE ignored, which turns `cairn eval ... | head` into a panic in
+/// `println!` once `head` has read enough; the default action ends the process as it ends any
+/// other command-line tool. Sockets are unaffected: the standard library sends with
+/// MSG_NOSIGNAL.
+fn end_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default has no preconditions; no handler
+    // runs Rust code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -129,7 +142,13 @@ fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         None => cairn_app::workbench::run(None, None),
-        Some(command) => run(command),
+        // The cell's server keeps running when a client goes away; every other command prints
+        // and ends, and ends quietly when whoever reads it stops reading.
+        Some(command @ Command::RobotSim(_)) => run(command),
+        Some(command) => {
+            end_quietly_on_closed_pipe();
+            run(command)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -256,3 +256,21 @@ fn bad_arguments_get_one_error_line() {
     ]);
     assert!(msg.contains("--objects must be between 1 and 12"), "{msg}");
 }
+
+#[test]
+fn a_reader_that_stops_reading_ends_cairn_quietly() {
+    use std::process::{Command, Stdio};
+    let dir = root().join("scenes/column-of-three");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
+        .args(["inspect", dir.to_str().unwrap(), "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cairn runs");
+    // As `cairn ... | head -c 0` would: the reader is gone before cairn prints.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("cairn ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(!out.status.success());
+}
