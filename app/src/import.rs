@@ -64,6 +64,10 @@ pub struct FrameArgs {
     /// How objects are found: region-growing (paper 000 IV-B) or euclidean (paper 003).
     #[arg(long, default_value = "region-growing")]
     method: Method,
+    /// A segmentation parameter, NAME=VALUE (docs/import.md; lengths in mm, angles in
+    /// degrees), repeatable: --set smoothness=15 --set min_patch=200.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
 }
 
 #[derive(Args)]
@@ -225,15 +229,26 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
     ))
 }
 
-fn params_for(method: Method) -> SegmentParams {
-    SegmentParams {
+fn params_for(method: Method, settings: &[String]) -> Result<SegmentParams> {
+    let mut params = SegmentParams {
         method,
         ..SegmentParams::default()
+    };
+    for setting in settings {
+        let (name, value) = setting
+            .split_once('=')
+            .with_context(|| format!("--set {setting}: expected NAME=VALUE"))?;
+        params
+            .set(name.trim(), value)
+            .map_err(|e| anyhow::anyhow!("--set {setting}: {e}"))?;
     }
+    Ok(params)
 }
 
 pub fn import(args: &ImportArgs) -> Result<()> {
     let started = Instant::now();
+    // A mistyped parameter is reported before any work, and before any warning about the input.
+    let params = params_for(args.frame.method, &args.frame.set)?;
     let (frame, warnings) = read_frame(&args.frame)?;
     for w in &warnings {
         tracing::warn!("{w}");
@@ -241,7 +256,7 @@ pub fn import(args: &ImportArgs) -> Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let (scene, seg) = scene_from_frame(frame, &params_for(args.frame.method));
+    let (scene, seg) = scene_from_frame(frame, &params);
     if scene.objects.is_empty() {
         tracing::warn!("no objects found in {}", args.frame.file.display());
     }
@@ -284,6 +299,9 @@ pub struct EvalSegmentationArgs {
     seed: u64,
     #[arg(long, default_value = "region-growing")]
     method: Method,
+    /// A segmentation parameter, NAME=VALUE (as for `cairn import`), repeatable.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
     /// Print one JSON document.
     #[arg(long)]
     json: bool,
@@ -320,7 +338,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     if args.scenes == 0 {
         bail!("--scenes must be at least 1");
     }
-    let params = params_for(args.method);
+    let params = params_for(args.method, &args.set)?;
     let bar = progress::bar(args.scenes as u64, "scenes");
     let results: Vec<_> = (0..args.scenes)
         .into_par_iter()
@@ -533,6 +551,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         frame: None,
         time: None,
         method: Method::RegionGrowing,
+        set: Vec::new(),
     };
     let out = dir.path().join("imported");
     let params = SegmentParams::default();
@@ -547,7 +566,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
     let segment_ms = median_ms(args.runs, || {
         let _ = scene_from_frame(frame.clone(), &params);
     });
-    let euclid = params_for(Method::Euclidean);
+    let euclid = params_for(Method::Euclidean, &[])?;
     let euclidean_ms = median_ms(args.runs, || {
         let _ = scene_from_frame(frame.clone(), &euclid);
     });

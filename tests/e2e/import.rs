@@ -174,3 +174,28 @@ fn eight_bit_depth_with_a_range_imports() {
     let found = inspect(&out);
     assert!(!found["objects"].as_array().unwrap().is_empty(), "{found}");
 }
+
+#[test]
+fn segmentation_parameters_are_set_on_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let depth = copy_depth("shelved-2", tmp.path());
+    let out = tmp.path().join("imported");
+    let o = out.to_str().unwrap();
+    let objects = |extra: &[&str]| {
+        let mut args = vec!["import", &depth, "--out", o, "--json"];
+        args.extend_from_slice(extra);
+        let doc: serde_json::Value = serde_json::from_str(&cairn_ok(&args)).unwrap();
+        doc["objects"].as_array().unwrap().len()
+    };
+    let found = objects(&[]);
+    assert!(found >= 2, "{found}");
+    // Objects smaller than the whole frame are dropped: nothing is left.
+    assert_eq!(objects(&["--set", "min_object=400000"]), 0);
+    let err = cairn_err(&["import", &depth, "--out", o, "--set", "smoothnes=15"]);
+    assert!(
+        err.contains("--set smoothnes=15: no segmentation parameter"),
+        "{err}"
+    );
+    let err = cairn_err(&["import", &depth, "--out", o, "--set", "min_patch"]);
+    assert!(err.contains("expected NAME=VALUE"), "{err}");
+}

@@ -145,6 +145,66 @@ impl Default for SegmentParams {
     }
 }
 
+impl SegmentParams {
+    /// Sets one parameter by its documented name (docs/import.md), with lengths in millimetres
+    /// and angles in degrees as the command line speaks them: `set("smoothness", "15")`.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
+        let number = || {
+            value
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| format!("{name}: '{value}' is not a number of at least 0"))
+        };
+        let mm = || number().map(|v| (v / 1000.0) as f32);
+        let degrees = || number().map(|v| (v as f32).to_radians());
+        let count = || {
+            value
+                .trim()
+                .parse::<usize>()
+                .map_err(|_| format!("{name}: '{value}' is not a whole number"))
+        };
+        match name {
+            "method" => self.method = value.parse()?,
+            "margin" => self.margin = mm()?,
+            "voxel" => self.voxel = mm()?,
+            "planes.search" => self.planes.search = mm()?,
+            "planes.max_tilt" => self.planes.max_tilt = degrees()?,
+            "planes.min_inliers" => self.planes.min_inliers = count()?,
+            "planes.ransac.distance" => self.planes.ransac.distance = mm()?,
+            "planes.ransac.iterations" => self.planes.ransac.iterations = count()?,
+            "plane_distance" => self.plane_distance = mm()?,
+            "plane_normal_angle" => self.plane_normal_angle = degrees()?,
+            "smoothing_radius" => self.smoothing_radius = count()? as u32,
+            "smoothing_jump" => self.smoothing_jump = mm()?,
+            "normal_radius" => self.normal_radius = count()?.max(1) as u32,
+            "continuity" => self.continuity = mm()?,
+            "continuity_per_pixel" => self.continuity_per_pixel = number()? as f32,
+            "max_gap" => self.max_gap = mm()?,
+            "smoothness" => self.smoothness = degrees()?,
+            "min_patch" => self.min_patch = count()?,
+            "convexity" => self.convexity = number()? as f32,
+            "parallel" => self.parallel = number()? as f32,
+            "min_border" => self.min_border = count()?,
+            "cluster_tolerance" => self.cluster_tolerance = mm()?,
+            "min_cluster_voxels" => self.min_cluster_voxels = count()?,
+            "decomposition.threshold" => self.decomposition.threshold = number()?,
+            "decomposition.positions" => self.decomposition.positions = count()?,
+            "decomposition.min_points" => self.decomposition.min_points = count()?,
+            "decomposition.min_extent" => self.decomposition.min_extent = number()? / 1000.0,
+            "decomposition.max_depth" => self.decomposition.max_depth = count()?,
+            "min_object" => self.min_object = count()?,
+            "sliver_width" => self.sliver_width = count()?,
+            "fill_passes" => self.fill_passes = count()?,
+            "second_face_share" => self.second_face_share = number()?,
+            "min_thickness" => self.min_thickness = mm()?,
+            other => return Err(format!("no segmentation parameter '{other}'")),
+        }
+        Ok(())
+    }
+}
+
 /// What segmentation found.
 #[derive(Debug, Clone)]
 pub struct Segmentation {
@@ -859,6 +919,31 @@ mod tests {
             .collect();
         let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
         (camera, shelf, view.depth, view.masks)
+    }
+
+    #[test]
+    fn parameters_are_set_by_name_in_millimetres_and_degrees() {
+        let mut p = SegmentParams::default();
+        p.set("continuity", "3").unwrap();
+        p.set("smoothness", "15").unwrap();
+        p.set("planes.min_inliers", "150").unwrap();
+        p.set("method", "euclidean").unwrap();
+        assert!((p.continuity - 0.003).abs() < 1e-7);
+        assert!((p.smoothness - 15f32.to_radians()).abs() < 1e-7);
+        assert_eq!(p.planes.min_inliers, 150);
+        assert_eq!(p.method, Method::Euclidean);
+        let err = p.set("smoothnes", "15").unwrap_err();
+        assert!(
+            err.contains("no segmentation parameter 'smoothnes'"),
+            "{err}"
+        );
+        let err = p.set("min_patch", "2.5").unwrap_err();
+        assert!(
+            err.contains("min_patch") && err.contains("whole number"),
+            "{err}"
+        );
+        assert!(p.set("voxel", "-4").unwrap_err().contains("voxel"));
+        assert!(p.set("voxel", "NaN").is_err());
     }
 
     #[test]
