@@ -27,10 +27,14 @@ import onnxruntime as ort
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def session(path: str, threads: int) -> ort.InferenceSession:
+def session(path: str, threads: int, spin: bool = True) -> ort.InferenceSession:
     so = ort.SessionOptions()
     so.intra_op_num_threads = threads
     so.inter_op_num_threads = 1
+    if not spin:
+        # Two sessions take turns here; a pool spinning after its run would steal the core the
+        # other session needs.
+        so.add_session_config_entry("session.intra_op.allow_spinning", "0")
     return ort.InferenceSession(path, so, providers=["CPUExecutionProvider"])
 
 
@@ -53,8 +57,8 @@ def ort_ms(path: str, threads: int, inputs: dict, runs: int) -> float:
 def ort_split_ms_per_map(parts: str, threads: int, inputs: dict, targets: int,
                          runs: int) -> float:
     """One scene part and `targets` target parts, per map: the work Cairn does for a scene."""
-    scene = session(os.path.join(parts, "scene.onnx"), threads)
-    target = session(os.path.join(parts, "target.onnx"), threads)
+    scene = session(os.path.join(parts, "scene.onnx"), threads, spin=False)
+    target = session(os.path.join(parts, "target.onnx"), threads, spin=False)
     links = [i.name for i in target.get_inputs()[1:]]
 
     def one_scene():
@@ -69,7 +73,7 @@ def ort_split_ms_per_map(parts: str, threads: int, inputs: dict, targets: int,
 def ort_split_parallel_ms_per_map(parts: str, inputs: dict, targets: int, runs: int) -> float:
     """Cairn's work as Cairn schedules it: the scene part once (2 threads), then the targets
     spread over 2 workers of one thread each (onnxruntime releases the GIL while it runs)."""
-    scene = session(os.path.join(parts, "scene.onnx"), 2)
+    scene = session(os.path.join(parts, "scene.onnx"), 2, spin=False)
     workers = [session(os.path.join(parts, "target.onnx"), 1) for _ in range(2)]
     links = [i.name for i in workers[0].get_inputs()[1:]]
     pool = concurrent.futures.ThreadPoolExecutor(2)
