@@ -346,15 +346,21 @@ impl LearnedPredictor {
         self.run_target(&self.scene_features(depth)?, target)
     }
 
-    fn input_tensor(&self, what: &str, data: Vec<f32>) -> Result<TValue, PredictError> {
-        let side = self.size() as usize;
-        if data.len() != side * side {
+    /// One input image as the network's (1, 1, side, side) tensor, once its size is checked.
+    fn input_tensor(
+        &self,
+        what: &str,
+        (width, height): (u32, u32),
+        values: impl FnOnce() -> Vec<f32>,
+    ) -> Result<TValue, PredictError> {
+        let side = self.size();
+        if (width, height) != (side, side) {
             return Err(PredictError::Model(format!(
-                "{what} input of {} values for a {side}x{side} model",
-                data.len()
+                "a {what} input of {width}x{height} for a {side}x{side} model"
             )));
         }
-        Tensor::from_shape(&[1, 1, side, side], &data)
+        let side = side as usize;
+        Tensor::from_shape(&[1, 1, side, side], &values())
             .map(Tensor::into_tvalue)
             .map_err(|e| PredictError::Model(e.to_string()))
     }
@@ -362,15 +368,9 @@ impl LearnedPredictor {
     /// The part of the network that reads only the depth (already at the network's size),
     /// computed once for all of a scene's targets.
     pub fn scene_features(&self, depth: &DepthMm) -> Result<SceneFeatures, PredictError> {
-        let side = self.size();
-        if depth.dimensions() != (side, side) {
-            return Err(PredictError::Model(format!(
-                "a depth input of {}x{} for a {side}x{side} model",
-                depth.width(),
-                depth.height()
-            )));
-        }
-        let depth = self.input_tensor("depth", self.normalisation.apply(depth))?;
+        let depth = self.input_tensor("depth", depth.dimensions(), || {
+            self.normalisation.apply(depth)
+        })?;
         let scene = match &self.network {
             Network::Split { scene, .. } => scene
                 .run(tvec![depth.clone()])
@@ -388,14 +388,7 @@ impl LearnedPredictor {
         target: &GrayImage,
     ) -> Result<Vec<f32>, PredictError> {
         let side = self.size();
-        if target.dimensions() != (side, side) {
-            return Err(PredictError::Model(format!(
-                "a target input of {}x{} for a {side}x{side} model",
-                target.width(),
-                target.height()
-            )));
-        }
-        let target = self.input_tensor("target", mask_channel(target))?;
+        let target = self.input_tensor("target", target.dimensions(), || mask_channel(target))?;
         let outputs = match &self.network {
             Network::Split {
                 target: plan,
@@ -522,7 +515,8 @@ impl CollapsePredictor for LearnedPredictor {
         self.predict_in(scene, &self.view(scene)?, target)
     }
 
-    /// The scene is prepared once; the targets run in parallel, one network pass each.
+    /// The scene is prepared once, with the network's depth-only part; the targets run in
+    /// parallel, one pass of the target part each.
     fn predict_all(&self, scene: &Scene) -> Result<Vec<Prediction>, PredictError> {
         let view = self.view(scene)?;
         scene

@@ -35,16 +35,6 @@ pub struct SplitModel {
     pub depth: String,
 }
 
-impl SplitModel {
-    /// The scene graph's outputs, in order: the links other than the depth.
-    pub fn scene_outputs(&self) -> impl Iterator<Item = &str> {
-        self.links
-            .iter()
-            .map(String::as_str)
-            .filter(|l| *l != self.depth)
-    }
-}
-
 /// [`split`] on an encoded model, the two graphs encoded as ONNX files, so that a second
 /// runtime can run the same two parts. `None` as for [`split`].
 pub fn split_files(
