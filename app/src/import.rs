@@ -305,10 +305,13 @@ pub struct EvalSegmentationArgs {
     /// Print one JSON document.
     #[arg(long)]
     json: bool,
-    /// Write the five worst scenes here, each as the generated scene (`scene-K`) and as the
+    /// Write the worst scenes here, each as the generated scene (`scene-K`) and as the
     /// segmentation found it (`found-K`), to open side by side in the workbench.
     #[arg(long)]
     save_worst: Option<PathBuf>,
+    /// How many of the worst scenes `--save-worst` writes (and the JSON lists).
+    #[arg(long, default_value_t = 5)]
+    worst: usize,
 }
 
 /// The generated scene `k` of an evaluation: arrangements in the papers' proportions
@@ -363,12 +366,17 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let mut angle = Vec::new();
     let mut classes: BTreeMap<(&'static str, &'static str), usize> = BTreeMap::new();
     let mut worst: Vec<(f64, usize, usize, usize)> = Vec::new();
+    // Scenes where objects were joined (too few found) or split (too many): which way the
+    // count goes wrong says which parameters to turn.
+    let (mut too_few, mut too_many) = (0usize, 0usize);
     for (k, r) in results.into_iter().enumerate() {
         let (arrangement, s) = r?;
         let iou = s.masks.mean_iou();
         iou_sum += iou;
         right += usize::from(s.masks.count_right());
         objects += s.masks.matches.len();
+        too_few += usize::from(s.masks.predicted < s.masks.matches.len());
+        too_many += usize::from(s.masks.predicted > s.masks.matches.len());
         let e = per_arrangement.entry(arrangement).or_default();
         e.0 += 1;
         e.1 += iou;
@@ -384,7 +392,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     }
     worst.sort_by(|a, b| a.0.total_cmp(&b.0));
     if let Some(dir) = &args.save_worst {
-        for &(_, k, _, _) in worst.iter().take(5) {
+        for &(_, k, _, _) in worst.iter().take(args.worst) {
             let scene = evaluation_scene(args.seed, k)?;
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
@@ -429,6 +437,8 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "method": args.method.name(),
         "mean_iou": iou_sum / n,
         "count_accuracy": right as f64 / n,
+        "scenes_too_few": too_few,
+        "scenes_too_many": too_many,
         "by_arrangement": per_arrangement.iter().map(|(a, (k, iou, r))| json!({
             "arrangement": a, "scenes": k, "mean_iou": iou / *k as f64,
             "count_accuracy": *r as f64 / *k as f64,
@@ -440,7 +450,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             "true": t.name(),
             "found": all_classes.iter().map(|f| (f.name(), classes.get(&(t.name(), f.name())).copied().unwrap_or(0))).collect::<BTreeMap<_, _>>(),
         })).collect::<Vec<_>>(),
-        "worst": worst.iter().take(5).map(|(iou, k, t, p)| json!({
+        "worst": worst.iter().take(args.worst).map(|(iou, k, t, p)| json!({
             "scene": k, "mean_iou": iou, "objects": t, "found": p,
         })).collect::<Vec<_>>(),
     });
@@ -571,7 +581,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         let _ = scene_from_frame(frame.clone(), &euclid);
     });
     // The stages on one cloud, the same one a peer gets through --export-cloud.
-    let bounds = Bounds::around(&frame.shelf, params.margin);
+    let bounds = Bounds::around(&frame.shelf, params.margin, params.front_reach);
     let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &frame.camera), &bounds);
     let voxel_ms = median_ms(args.runs, || {
         let _ = cloud::voxel_down_sample(&cloud.points, params.voxel);

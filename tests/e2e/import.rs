@@ -199,3 +199,46 @@ fn segmentation_parameters_are_set_on_the_command_line() {
     let err = cairn_err(&["import", &depth, "--out", o, "--set", "min_patch"]);
     assert!(err.contains("expected NAME=VALUE"), "{err}");
 }
+
+#[test]
+fn segmentation_scores_say_which_way_counts_go_wrong_and_keep_the_worst() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("worst");
+    let text = cairn_ok(&[
+        "eval-segmentation",
+        "--scenes",
+        "4",
+        "--seed",
+        "1",
+        "--json",
+        "--worst",
+        "2",
+        "--save-worst",
+        dir.to_str().unwrap(),
+    ]);
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let wrong = doc["scenes_too_few"].as_u64().unwrap() + doc["scenes_too_many"].as_u64().unwrap();
+    let right = doc["count_accuracy"].as_f64().unwrap() * 4.0;
+    assert_eq!(wrong as f64 + right, 4.0, "{doc}");
+    let worst = doc["worst"].as_array().unwrap();
+    assert_eq!(worst.len(), 2, "{doc}");
+    for w in worst {
+        let k = w["scene"].as_u64().unwrap();
+        for side in ["scene", "found"] {
+            let folder = dir.join(format!("{side}-{k}"));
+            assert!(folder.join("scene.json").is_file(), "{}", folder.display());
+        }
+    }
+    // With no edge convex enough to join, boxes fall apart into their faces: too many.
+    let split: serde_json::Value = serde_json::from_str(&cairn_ok(&[
+        "eval-segmentation",
+        "--scenes",
+        "4",
+        "--json",
+        "--set",
+        "convexity=1",
+    ]))
+    .unwrap();
+    assert_eq!(split["scenes_too_few"], 0, "{split}");
+    assert!(split["scenes_too_many"].as_u64().unwrap() >= 1, "{split}");
+}

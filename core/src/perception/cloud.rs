@@ -101,10 +101,11 @@ pub struct Bounds {
 }
 
 impl Bounds {
-    /// The shelf's compartment grown by `margin` on every side: what the pass-through keeps.
-    pub fn around(shelf: &Shelf, margin: f32) -> Self {
+    /// The shelf's compartment grown by `margin` on every side, and by `front_reach` out of its
+    /// open front (y < 0), since goods overhang the front edge: what the pass-through keeps.
+    pub fn around(shelf: &Shelf, margin: f32, front_reach: f32) -> Self {
         Self {
-            min: Point3::new(-margin, -margin, -margin),
+            min: Point3::new(-margin, -margin.max(front_reach), -margin),
             max: Point3::new(
                 shelf.width as f32 + margin,
                 shelf.depth as f32 + margin,

@@ -57,6 +57,9 @@ pub struct SegmentParams {
     pub method: Method,
     /// Pass-through: points farther than this outside the shelf compartment are dropped.
     pub margin: f32,
+    /// Pass-through: how far in front of the compartment's open face points are kept. Goods
+    /// overhang the front edge, half a box and more when they lie tilted.
+    pub front_reach: f32,
     /// Side of a voxel for down-sampling.
     pub voxel: f32,
     /// The RANSAC search for the shelf's floor, walls and top.
@@ -94,6 +97,10 @@ pub struct SegmentParams {
     pub parallel: f32,
     /// Border pixels two patches need to share before their edge is judged.
     pub min_border: usize,
+    /// Two patches are faces of one box only when their border runs along the line where their
+    /// planes cross: the cosine between the two directions must reach this. A box resting on
+    /// another borders it along its bottom edge, whatever way their faces turn.
+    pub edge_alignment: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
     /// Euclidean clustering: the fewest voxels a cluster keeps.
@@ -118,6 +125,7 @@ impl Default for SegmentParams {
         Self {
             method: Method::RegionGrowing,
             margin: 0.02,
+            front_reach: 0.15,
             voxel: 0.004,
             planes: ShelfPlaneParams::default(),
             plane_distance: 0.006,
@@ -133,11 +141,12 @@ impl Default for SegmentParams {
             convexity: 0.0,
             parallel: 0.2,
             min_border: 6,
+            edge_alignment: 0.8,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
-            min_object: 80,
-            sliver_width: 7,
+            min_object: 300,
+            sliver_width: 5,
             fill_passes: 2,
             second_face_share: 0.1,
             min_thickness: 0.02,
@@ -168,6 +177,7 @@ impl SegmentParams {
         match name {
             "method" => self.method = value.parse()?,
             "margin" => self.margin = mm()?,
+            "front_reach" => self.front_reach = mm()?,
             "voxel" => self.voxel = mm()?,
             "planes.search" => self.planes.search = mm()?,
             "planes.max_tilt" => self.planes.max_tilt = degrees()?,
@@ -184,9 +194,19 @@ impl SegmentParams {
             "max_gap" => self.max_gap = mm()?,
             "smoothness" => self.smoothness = degrees()?,
             "min_patch" => self.min_patch = count()?,
-            "convexity" => self.convexity = number()? as f32,
+            "convexity" => {
+                // The one signed parameter: a small negative value tolerates slightly concave
+                // edges (LCCP's concavity tolerance).
+                self.convexity = value
+                    .trim()
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|v| (-1.0..=1.0).contains(v))
+                    .ok_or_else(|| format!("{name}: '{value}' is not a number from -1 to 1"))?
+            }
             "parallel" => self.parallel = number()? as f32,
             "min_border" => self.min_border = count()?,
+            "edge_alignment" => self.edge_alignment = number()?.min(1.0) as f32,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
             "decomposition.threshold" => self.decomposition.threshold = number()?,
@@ -349,7 +369,7 @@ pub fn segment(
     params: &SegmentParams,
 ) -> Segmentation {
     let frame = organize(depth, camera, params);
-    let bounds = Bounds::around(shelf, params.margin);
+    let bounds = Bounds::around(shelf, params.margin, params.front_reach);
     // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
     let voxels = cloud::voxel_down_sample(&raw_cloud.points, params.voxel);
@@ -515,6 +535,7 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
 
     // Borders between regions over continuous pixel pairs.
     let mut borders: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut border_lines: HashMap<(u32, u32), BorderLine> = HashMap::new();
     for i in 0..n {
         let a = region[i];
         if a == NONE {
@@ -523,7 +544,10 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         for j in forward_neighbours(i, w, h) {
             let b = region[j];
             if b != NONE && b != a && frame.continuous(i, j, params) {
-                *borders.entry((a.min(b), a.max(b))).or_default() += 1;
+                let key = (a.min(b), a.max(b));
+                *borders.entry(key).or_default() += 1;
+                let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
+                border_lines.entry(key).or_default().add(&middle);
             }
         }
     }
@@ -539,14 +563,21 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
     for list in &mut adjacent {
         list.sort_unstable_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(&y.0)));
     }
+    // So do bands nowhere `sliver_width` wide, however long: the strip of in-between normals
+    // that smoothing leaves along a box's edge would otherwise stand between the box's faces,
+    // meeting each of them flat, and keep them apart.
+    let thin = solid_labels(&region, w, h, params.sliver_width);
+    let mut solid: Vec<bool> = (0..count as u32)
+        .map(|r| params.sliver_width <= 1 || thin.get(&r).copied().unwrap_or(false))
+        .collect();
     let mut size = regions.clone();
     let mut small: Vec<u32> = (0..count as u32)
-        .filter(|&r| regions[r as usize] < params.min_patch)
+        .filter(|&r| regions[r as usize] < params.min_patch || !solid[r as usize])
         .collect();
     small.sort_unstable_by_key(|&r| (regions[r as usize], r));
     for r in small {
         let root = uf.find(r);
-        if size[root as usize] >= params.min_patch {
+        if size[root as usize] >= params.min_patch && solid[root as usize] {
             continue;
         }
         let target = adjacent[r as usize]
@@ -555,8 +586,11 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
             .find(|&n| n != root);
         if let Some(other) = target {
             let total = size[root as usize] + size[other as usize];
+            let any_solid = solid[root as usize] || solid[other as usize];
             uf.union(root, other);
-            size[uf.find(root) as usize] = total;
+            let joined = uf.find(root) as usize;
+            size[joined] = total;
+            solid[joined] = any_solid;
         }
     }
     // Patches are the regions after absorption: a face that noise broke into small pieces is
@@ -571,15 +605,19 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
             s.2 += 1;
         }
     }
-    let mut patch_borders: BTreeMap<(u32, u32), usize> = BTreeMap::new();
-    for (&(a, b), &len) in &borders {
+    let mut patch_borders: BTreeMap<(u32, u32), BorderLine> = BTreeMap::new();
+    for (&(a, b), line) in &border_lines {
         let (pa, pb) = (patch[a as usize], patch[b as usize]);
         if pa != pb {
-            *patch_borders.entry((pa.min(pb), pa.max(pb))).or_default() += len;
+            patch_borders
+                .entry((pa.min(pb), pa.max(pb)))
+                .or_default()
+                .merge(line);
         }
     }
     let mut convex: Vec<(f32, u32, u32)> = Vec::new();
-    for ((a, b), len) in patch_borders {
+    for ((a, b), line) in patch_borders {
+        let len = line.count;
         let (sa, sb) = (stats[a as usize], stats[b as usize]);
         if size[a as usize] < params.min_patch
             || size[b as usize] < params.min_patch
@@ -591,7 +629,18 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         }
         let (ca, na) = (sa.0 / sa.2 as f32, sa.1.normalize());
         let (cb, nb) = (sb.0 / sb.2 as f32, sb.1.normalize());
-        let score = convexity(&ca, &na, &cb, &nb, params.parallel);
+        let mut score = convexity(&ca, &na, &cb, &nb, params.parallel);
+        // Two faces of one box meet along the line where their planes cross, so their border
+        // runs that way; a box resting on or standing beside another borders it along a line
+        // that has nothing to do with how their faces turn.
+        if let Some(direction) = line.direction() {
+            let crease = na.cross(&nb);
+            if crease.norm() > 0.0
+                && (direction.dot(&crease.normalize())).abs() < params.edge_alignment
+            {
+                score = score.min(-1.0);
+            }
+        }
         if score >= params.convexity {
             convex.push((score, a, b));
         }
@@ -630,6 +679,53 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         .iter()
         .map(|&r| if r == NONE { NONE } else { uf.find(r) })
         .collect()
+}
+
+/// The points along a border between two patches, summed so that borders merge as their
+/// patches do: enough for the border's main direction.
+#[derive(Debug, Clone, Copy, Default)]
+struct BorderLine {
+    count: usize,
+    sum: Vector3<f64>,
+    sum_squares: nalgebra::Matrix3<f64>,
+}
+
+impl BorderLine {
+    fn add(&mut self, p: &Vector3<f32>) {
+        let p = p.cast::<f64>();
+        self.count += 1;
+        self.sum += p;
+        self.sum_squares += p * p.transpose();
+    }
+
+    fn merge(&mut self, other: &BorderLine) {
+        self.count += other.count;
+        self.sum += other.sum;
+        self.sum_squares += other.sum_squares;
+    }
+
+    /// The direction the border's points spread along most (unit), when they spread along a
+    /// line at all: twice as far along it as across.
+    fn direction(&self) -> Option<Vector3<f32>> {
+        if self.count < 3 {
+            return None;
+        }
+        let n = self.count as f64;
+        let mean = self.sum / n;
+        let covariance = self.sum_squares / n - mean * mean.transpose();
+        let eigen = covariance.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&x, &y| eigen.eigenvalues[y].total_cmp(&eigen.eigenvalues[x]));
+        let (first, second) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
+        // Variances: a spread twice as long is four times the variance.
+        (first > 0.0 && first >= 4.0 * second.max(0.0)).then(|| {
+            eigen
+                .eigenvectors
+                .column(order[0])
+                .into_owned()
+                .cast::<f32>()
+        })
+    }
 }
 
 /// How convex the edge between two surface patches is, from their centroids and outward
@@ -688,13 +784,9 @@ fn euclidean(frame: &Organized, foreground: &[bool], params: &SegmentParams) -> 
     labels
 }
 
-/// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
-/// longest border with: the side of a box seen edge-on and the rim of its top, whose normals
-/// are too mixed for region growing to attach them, are slivers; an object is not.
-fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
-    if width <= 1 {
-        return;
-    }
+/// Whether each label is somewhere `width` pixels wide, across and down at once (at some pixel
+/// the label runs `width / 2` pixels on to every side).
+fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32, bool> {
     let reach = (width / 2) as u32;
     let n = w * h;
     // Run lengths of equal labels towards each side, not counting the pixel itself.
@@ -728,8 +820,19 @@ fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
         let core = left[i].min(right[i]).min(up[i]).min(down[i]) >= reach;
         *solid.entry(labels[i]).or_default() |= core;
     }
+    solid
+}
+
+/// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
+/// longest border with: the side of a box seen edge-on and the rim of its top, whose normals
+/// are too mixed for region growing to attach them, are slivers; an object is not.
+fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
+    if width <= 1 {
+        return;
+    }
+    let solid = solid_labels(labels, w, h, width);
     let mut borders: HashMap<u32, HashMap<u32, usize>> = HashMap::new();
-    for i in 0..n {
+    for i in 0..w * h {
         let a = labels[i];
         if a == NONE || solid[&a] {
             continue;
@@ -902,23 +1005,105 @@ mod tests {
     fn scene_of(
         boxes: &[(ObjectId, [f64; 3], [f64; 3])],
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let turned: Vec<_> = boxes.iter().map(|&(id, c, s)| (id, c, s, 0.0)).collect();
+        turned_scene_of(&turned, 320, 240)
+    }
+
+    /// Boxes (id, centre, size, turn about the vertical in degrees), seen by the default camera
+    /// at `width` x `height` with Kinect-class noise.
+    fn turned_scene_of(
+        boxes: &[(ObjectId, [f64; 3], [f64; 3], f64)],
+        width: u32,
+        height: u32,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
         let shelf = Shelf::default();
-        let camera = Camera::default_for(&shelf, 320, 240);
+        let camera = Camera::default_for(&shelf, width, height);
         let boxes: Vec<(ObjectId, OrientedBox)> = boxes
             .iter()
-            .map(|&(id, c, s)| {
+            .map(|&(id, c, s, turn)| {
                 (
                     id,
                     OrientedBox::new(
                         Point3::from(c),
                         Vector3::from(s),
-                        rotation_from_euler_xyz_degrees([0.0; 3]),
+                        rotation_from_euler_xyz_degrees([0.0, 0.0, turn]),
                     ),
                 )
             })
             .collect();
         let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
         (camera, shelf, view.depth, view.masks)
+    }
+
+    fn found(
+        scene: &(Camera, Shelf, DepthImage, LabelImage),
+        params: &SegmentParams,
+    ) -> super::super::evaluate::MaskScores {
+        let (camera, shelf, depth, truth) = scene;
+        let seg = segment(depth, camera, shelf, params);
+        super::super::evaluate::match_masks(truth, &seg.masks)
+    }
+
+    #[test]
+    fn a_box_resting_on_a_turned_box_stays_apart() {
+        // Their fronts turn different ways, so the centroid test alone calls the edge between
+        // them convex; their border runs along the lower box's top edge, not along the
+        // vertical line where the two front planes cross.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.16, 0.12, 0.04], [0.10, 0.10, 0.08], 30.0),
+                (2, [0.16, 0.12, 0.11], [0.14, 0.07, 0.06], -30.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.85, "{scores:?}");
+        let blind = SegmentParams {
+            edge_alignment: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &blind).predicted,
+            1,
+            "the case the test is about"
+        );
+    }
+
+    #[test]
+    fn a_long_box_seen_from_above_is_one_object() {
+        // Smoothing rounds the edge between its top and its front into a band of in-between
+        // normals, long enough to be a patch of its own; the band must not keep the faces apart.
+        let scene = turned_scene_of(
+            &[(1, [0.165, 0.08, 0.02], [0.28, 0.12, 0.04], 0.0)],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 1, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+    }
+
+    #[test]
+    fn goods_overhanging_the_front_edge_are_kept() {
+        // 40 mm of the box stands out of the compartment's open front.
+        let scene = turned_scene_of(
+            &[(1, [0.165, 0.01, 0.05], [0.12, 0.10, 0.10], 0.0)],
+            320,
+            240,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 1, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        let shut = SegmentParams {
+            front_reach: 0.0,
+            ..SegmentParams::default()
+        };
+        assert!(
+            found(&scene, &shut).mean_iou() < 0.5,
+            "the front face is what overhangs"
+        );
     }
 
     #[test]
