@@ -132,7 +132,7 @@ impl Default for SegmentParams {
             plane_normal_angle: 40f32.to_radians(),
             smoothing_radius: 2,
             smoothing_jump: 0.01,
-            normal_radius: 2,
+            normal_radius: 1,
             continuity: 0.004,
             continuity_per_pixel: 5.0,
             max_gap: 0.03,
@@ -384,14 +384,21 @@ pub fn segment(
                 return false;
             }
             let n = frame.normals[i];
-            !planes.iter().any(|f| {
-                let d = f.plane.signed_distance(p);
-                // Behind a wall is outside the compartment; on it is the wall itself unless the
-                // surface there faces another way.
-                d < -params.plane_distance
-                    || (d.abs() <= params.plane_distance
-                        && (n == Vector3::zeros() || n.dot(&f.plane.normal) >= cos_plane))
-            })
+            // Where two walls meet, a pixel's normal is half the one's and half the other's and
+            // passes neither wall's normal test; lying on both walls, it is the shelf's corner.
+            let on_walls = planes
+                .iter()
+                .filter(|f| f.plane.signed_distance(p).abs() <= params.plane_distance)
+                .count();
+            on_walls < 2
+                && !planes.iter().any(|f| {
+                    let d = f.plane.signed_distance(p);
+                    // Behind a wall is outside the compartment; on it is the wall itself unless the
+                    // surface there faces another way.
+                    d < -params.plane_distance
+                        || (d.abs() <= params.plane_distance
+                            && (n == Vector3::zeros() || n.dot(&f.plane.normal) >= cos_plane))
+                })
         })
         .collect();
 
@@ -633,13 +640,13 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         // Two faces of one box meet along the line where their planes cross, so their border
         // runs that way; a box resting on or standing beside another borders it along a line
         // that has nothing to do with how their faces turn.
-        if let Some(direction) = line.direction() {
-            let crease = na.cross(&nb);
-            if crease.norm() > 0.0
-                && (direction.dot(&crease.normalize())).abs() < params.edge_alignment
-            {
-                score = score.min(-1.0);
-            }
+        // A border that runs no way at all (two patches touching at a corner) is no crease.
+        let crease = na.cross(&nb);
+        let along_crease = line.direction().is_some_and(|direction| {
+            crease.norm() > 0.0 && direction.dot(&crease.normalize()).abs() >= params.edge_alignment
+        });
+        if params.edge_alignment > 0.0 && !along_crease {
+            score = score.min(-1.0);
         }
         if score >= params.convexity {
             convex.push((score, a, b));
@@ -718,7 +725,7 @@ impl BorderLine {
         order.sort_by(|&x, &y| eigen.eigenvalues[y].total_cmp(&eigen.eigenvalues[x]));
         let (first, second) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
         // Variances: a spread twice as long is four times the variance.
-        (first > 0.0 && first >= 4.0 * second.max(0.0)).then(|| {
+        (first > 0.0 && first >= 2.0 * second.max(0.0)).then(|| {
             eigen
                 .eigenvectors
                 .column(order[0])
@@ -824,7 +831,7 @@ fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32
 }
 
 /// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
-/// longest border with: the side of a box seen edge-on and the rim of its top, whose normals
+/// longest border with (or are dropped when they border none): the side of a box seen edge-on and the rim of its top, whose normals
 /// are too mixed for region growing to attach them, are slivers; an object is not.
 fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
     if width <= 1 {
@@ -856,6 +863,9 @@ fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
     for l in labels.iter_mut() {
         if let Some(&t) = target.get(l) {
             *l = t;
+        } else if *l != NONE && !solid[l] {
+            // A sliver with no object beside it is no object: a wall's edge seen end-on.
+            *l = NONE;
         }
     }
 }
@@ -1072,17 +1082,30 @@ mod tests {
     }
 
     #[test]
-    fn a_long_box_seen_from_above_is_one_object() {
-        // Smoothing rounds the edge between its top and its front into a band of in-between
-        // normals, long enough to be a patch of its own; the band must not keep the faces apart.
+    fn a_long_box_seen_from_above_is_one_object_however_its_edge_is_rounded() {
+        // Normals taken over wider differences (or smoother depth) round the edge between its
+        // top and its front into a band of in-between normals, long enough to be a patch of its
+        // own; the band must not keep the faces apart.
         let scene = turned_scene_of(
             &[(1, [0.165, 0.08, 0.02], [0.28, 0.12, 0.04], 0.0)],
             640,
             480,
         );
-        let scores = found(&scene, &SegmentParams::default());
-        assert_eq!(scores.predicted, 1, "{scores:?}");
-        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        for normal_radius in [1, 2] {
+            let params = SegmentParams {
+                normal_radius,
+                ..SegmentParams::default()
+            };
+            let scores = found(&scene, &params);
+            assert_eq!(
+                scores.predicted, 1,
+                "normal_radius {normal_radius}: {scores:?}"
+            );
+            assert!(
+                scores.mean_iou() > 0.9,
+                "normal_radius {normal_radius}: {scores:?}"
+            );
+        }
     }
 
     #[test]
