@@ -99,7 +99,8 @@ pub struct SegmentParams {
     pub min_border: usize,
     /// Two patches are faces of one box only when their border runs along the line where their
     /// planes cross: the cosine between the two directions must reach this. A box resting on
-    /// another borders it along its bottom edge, whatever way their faces turn.
+    /// another borders it along its bottom edge, whatever way their faces turn. 0 turns the
+    /// test off.
     pub edge_alignment: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
@@ -573,9 +574,9 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
     // So do bands nowhere `sliver_width` wide, however long: the strip of in-between normals
     // that smoothing leaves along a box's edge would otherwise stand between the box's faces,
     // meeting each of them flat, and keep them apart.
-    let thin = solid_labels(&region, w, h, params.sliver_width);
+    let wide_enough = solid_labels(&region, w, h, params.sliver_width);
     let mut solid: Vec<bool> = (0..count as u32)
-        .map(|r| params.sliver_width <= 1 || thin.get(&r).copied().unwrap_or(false))
+        .map(|r| params.sliver_width <= 1 || wide_enough.get(&r).copied().unwrap_or(false))
         .collect();
     let mut size = regions.clone();
     let mut small: Vec<u32> = (0..count as u32)
@@ -639,8 +640,8 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         let mut score = convexity(&ca, &na, &cb, &nb, params.parallel);
         // Two faces of one box meet along the line where their planes cross, so their border
         // runs that way; a box resting on or standing beside another borders it along a line
-        // that has nothing to do with how their faces turn.
-        // A border that runs no way at all (two patches touching at a corner) is no crease.
+        // that has nothing to do with how their faces turn. A border that runs no way at all
+        // (two patches touching at a corner) is no crease.
         let crease = na.cross(&nb);
         let along_crease = line.direction().is_some_and(|direction| {
             crease.norm() > 0.0 && direction.dot(&crease.normalize()).abs() >= params.edge_alignment
@@ -712,7 +713,8 @@ impl BorderLine {
     }
 
     /// The direction the border's points spread along most (unit), when they spread along a
-    /// line at all: twice as far along it as across.
+    /// line at all: about 1.4 times as far along it as across. The bar is low because a border
+    /// is L-shaped where a top seen at a grazing angle meets its front.
     fn direction(&self) -> Option<Vector3<f32>> {
         if self.count < 3 {
             return None;
@@ -724,7 +726,7 @@ impl BorderLine {
         let mut order = [0usize, 1, 2];
         order.sort_by(|&x, &y| eigen.eigenvalues[y].total_cmp(&eigen.eigenvalues[x]));
         let (first, second) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
-        // Variances: a spread twice as long is four times the variance.
+        // Variances: twice the variance is 1.4 times the spread.
         (first > 0.0 && first >= 2.0 * second.max(0.0)).then(|| {
             eigen
                 .eigenvectors
@@ -831,8 +833,9 @@ fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32
 }
 
 /// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
-/// longest border with (or are dropped when they border none): the side of a box seen edge-on and the rim of its top, whose normals
-/// are too mixed for region growing to attach them, are slivers; an object is not.
+/// longest border with, or are dropped when they border none: the side of a box seen edge-on
+/// and the rim of its top, whose normals are too mixed for region growing to attach them, are
+/// slivers; an object is not.
 fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
     if width <= 1 {
         return;
