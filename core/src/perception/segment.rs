@@ -385,21 +385,20 @@ pub fn segment(
                 return false;
             }
             let n = frame.normals[i];
-            // Where two walls meet, a pixel's normal is half the one's and half the other's and
-            // passes neither wall's normal test; lying on both walls, it is the shelf's corner.
-            let on_walls = planes
-                .iter()
-                .filter(|f| f.plane.signed_distance(p).abs() <= params.plane_distance)
-                .count();
-            on_walls < 2
-                && !planes.iter().any(|f| {
-                    let d = f.plane.signed_distance(p);
-                    // Behind a wall is outside the compartment; on it is the wall itself unless the
-                    // surface there faces another way.
-                    d < -params.plane_distance
-                        || (d.abs() <= params.plane_distance
-                            && (n == Vector3::zeros() || n.dot(&f.plane.normal) >= cos_plane))
-                })
+            let mut on_walls = 0;
+            let shelf = planes.iter().any(|f| {
+                let d = f.plane.signed_distance(p);
+                let on_wall = d.abs() <= params.plane_distance;
+                on_walls += usize::from(on_wall);
+                // Behind a wall is outside the compartment; on it is the wall itself unless the
+                // surface there faces another way.
+                let wall = d < -params.plane_distance
+                    || (on_wall && (n == Vector3::zeros() || n.dot(&f.plane.normal) >= cos_plane));
+                // Where two walls meet, a normal is half the one's and half the other's and
+                // passes neither wall's test; lying on both, it is the shelf's corner.
+                wall || on_walls >= 2
+            });
+            !shelf
         })
         .collect();
 
@@ -542,8 +541,7 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
     }
 
     // Borders between regions over continuous pixel pairs.
-    let mut borders: HashMap<(u32, u32), usize> = HashMap::new();
-    let mut border_lines: HashMap<(u32, u32), BorderLine> = HashMap::new();
+    let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
     for i in 0..n {
         let a = region[i];
         if a == NONE {
@@ -553,9 +551,8 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
             let b = region[j];
             if b != NONE && b != a && frame.continuous(i, j, params) {
                 let key = (a.min(b), a.max(b));
-                *borders.entry(key).or_default() += 1;
                 let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
-                border_lines.entry(key).or_default().add(&middle);
+                borders.entry(key).or_default().add(&middle);
             }
         }
     }
@@ -564,7 +561,8 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
     // Small regions (rounded edges, noise) join the neighbour they share the longest border
     // with, smallest first, so that a run of small pieces ends up in the large patch beside it.
     let mut adjacent: Vec<Vec<(u32, usize)>> = vec![Vec::new(); count];
-    for (&(a, b), &len) in &borders {
+    for (&(a, b), line) in &borders {
+        let len = line.count;
         adjacent[a as usize].push((b, len));
         adjacent[b as usize].push((a, len));
     }
@@ -614,7 +612,7 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         }
     }
     let mut patch_borders: BTreeMap<(u32, u32), BorderLine> = BTreeMap::new();
-    for (&(a, b), line) in &border_lines {
+    for (&(a, b), line) in &borders {
         let (pa, pb) = (patch[a as usize], patch[b as usize]);
         if pa != pb {
             patch_borders
@@ -1209,12 +1207,11 @@ mod tests {
     fn boxes_of_one_height_side_by_side_stay_two() {
         // Touching along x, fronts 3 cm apart, tops level: the tops meet in one plane in depth
         // and the fronts are parallel; neither may join the two boxes into one object.
-        let (camera, shelf, depth, truth) = scene_of(&[
+        let scene = scene_of(&[
             (1, [0.11, 0.10, 0.05], [0.10, 0.10, 0.10]),
             (2, [0.21, 0.13, 0.05], [0.10, 0.10, 0.10]),
         ]);
-        let seg = segment(&depth, &camera, &shelf, &SegmentParams::default());
-        let scores = super::super::evaluate::match_masks(&truth, &seg.masks);
+        let scores = found(&scene, &SegmentParams::default());
         assert_eq!(scores.predicted, 2, "{scores:?}");
         assert!(scores.mean_iou() > 0.85, "{scores:?}");
     }
