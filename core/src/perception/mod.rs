@@ -8,6 +8,7 @@ pub mod cluster;
 pub mod depth;
 pub mod evaluate;
 pub mod obb;
+mod occlusion;
 pub mod plane;
 pub mod segment;
 

@@ -14,6 +14,7 @@ use nalgebra::{Point3, Vector3};
 use super::cloud::{self, Bounds};
 use super::cluster::euclidean_clusters;
 use super::obb::{DecompositionParams, decompose, face_box};
+use super::occlusion::join_occluded;
 use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
 use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, Shelf};
 
@@ -102,6 +103,15 @@ pub struct SegmentParams {
     /// another borders it along its bottom edge, whatever way their faces turn. 0 turns the
     /// test off.
     pub edge_alignment: f32,
+    /// Two objects that do not touch are one face cut in two by something in front of it when
+    /// both lie within this distance of one plane (and their points within half of it)...
+    /// 0 turns the test off.
+    pub occluded_distance: f32,
+    /// ...their planes' normals are within this angle...
+    pub occluded_angle: f32,
+    /// ...and at most this share of the image between and around them (their convex outline)
+    /// shows anything but the two pieces and surfaces nearer than their plane.
+    pub occluded_stray: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
     /// Euclidean clustering: the fewest voxels a cluster keeps.
@@ -143,6 +153,9 @@ impl Default for SegmentParams {
             parallel: 0.2,
             min_border: 6,
             edge_alignment: 0.8,
+            occluded_distance: 0.01,
+            occluded_angle: 10f32.to_radians(),
+            occluded_stray: 0.03,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
@@ -208,6 +221,9 @@ impl SegmentParams {
             "parallel" => self.parallel = number()? as f32,
             "min_border" => self.min_border = count()?,
             "edge_alignment" => self.edge_alignment = number()?.min(1.0) as f32,
+            "occluded_distance" => self.occluded_distance = mm()?,
+            "occluded_angle" => self.occluded_angle = degrees()?,
+            "occluded_stray" => self.occluded_stray = number()?.min(1.0) as f32,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
             "decomposition.threshold" => self.decomposition.threshold = number()?,
@@ -237,22 +253,24 @@ pub struct Segmentation {
     pub planes: Vec<FoundPlane>,
 }
 
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// The organized view of a frame: a smoothed point and a normal for every pixel with a return.
-struct Organized {
-    width: usize,
-    height: usize,
+pub(super) struct Organized {
+    pub(super) width: usize,
+    pub(super) height: usize,
     /// World point per pixel; NaN where there is no return.
-    points: Vec<Point3<f32>>,
+    pub(super) points: Vec<Point3<f32>>,
     /// Unit normal facing the camera; zero where unknown.
     normals: Vec<Vector3<f32>>,
     /// Metres per pixel at each pixel's depth.
     footprint: Vec<f32>,
+    /// The camera's position, world frame.
+    pub(super) eye: Point3<f32>,
 }
 
 impl Organized {
-    fn valid(&self, i: usize) -> bool {
+    pub(super) fn valid(&self, i: usize) -> bool {
         !self.points[i].x.is_nan()
     }
 
@@ -359,6 +377,7 @@ fn organize(depth: &DepthImage, camera: &Camera, params: &SegmentParams) -> Orga
         points,
         normals,
         footprint,
+        eye,
     }
 }
 
@@ -402,12 +421,15 @@ pub fn segment(
         })
         .collect();
 
-    let labels = match params.method {
+    let (mut labels, faces) = match params.method {
         Method::RegionGrowing => region_growing(&frame, &foreground, params),
-        Method::Euclidean => euclidean(&frame, &foreground, params),
+        Method::Euclidean => {
+            let labels = euclidean(&frame, &foreground, params);
+            (labels.clone(), labels)
+        }
     };
-    let mut labels = labels;
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
+    join_occluded(&mut labels, &faces, &frame, params);
     let (w, h) = (frame.width as u32, frame.height as u32);
     let mut masks = relabel(&labels, w, h, params.min_object);
     fill_holes(&mut masks, depth, params.fill_passes);
@@ -473,7 +495,12 @@ fn four_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> 
 /// whose normal stays within `smoothness` of the region's mean normal (comparing with the mean,
 /// not the neighbour, keeps a rounded edge from chaining two faces together). Then small regions
 /// join a neighbour, and patches meeting at convex edges join into objects.
-fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams) -> Vec<u32> {
+/// Returns each pixel's object and its face (the patch it grew in, after small regions joined).
+fn region_growing(
+    frame: &Organized,
+    foreground: &[bool],
+    params: &SegmentParams,
+) -> (Vec<u32>, Vec<u32>) {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
     // Flatness: how far a pixel's normal is from its neighbours'. Bucketed, so seeds sort in
@@ -681,10 +708,15 @@ fn region_growing(frame: &Organized, foreground: &[bool], params: &SegmentParams
         faces.remove(&rb);
         faces.insert(uf.find(ra), joined);
     }
-    region
+    let objects = region
         .iter()
         .map(|&r| if r == NONE { NONE } else { uf.find(r) })
-        .collect()
+        .collect();
+    let faces = region
+        .iter()
+        .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
+        .collect();
+    (objects, faces)
 }
 
 /// The points along a border between two patches, summed so that borders merge as their
@@ -1107,6 +1139,50 @@ mod tests {
                 "normal_radius {normal_radius}: {scores:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_face_cut_in_two_by_a_box_in_front_is_one_object() {
+        // A wide box at the back, a tall narrow one in front of its middle: the back box shows
+        // left and right of it.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.20, 0.04], [0.26, 0.06, 0.08], 0.0),
+                (2, [0.165, 0.06, 0.07], [0.06, 0.06, 0.14], 0.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        let off = SegmentParams {
+            occluded_distance: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &off).predicted,
+            3,
+            "the case the test is about"
+        );
+    }
+
+    #[test]
+    fn boxes_of_two_heights_behind_one_box_stay_apart() {
+        // Flush side by side at the back, their fronts in one plane; the box in front hides
+        // where they meet. The taller one's top stands above the other's, with the wall behind.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.105, 0.20, 0.04], [0.12, 0.06, 0.08], 0.0),
+                (2, [0.225, 0.20, 0.055], [0.12, 0.06, 0.11], 0.0),
+                (3, [0.165, 0.06, 0.07], [0.06, 0.06, 0.14], 0.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 3, "{scores:?}");
+        assert!(scores.mean_iou() > 0.85, "{scores:?}");
     }
 
     #[test]

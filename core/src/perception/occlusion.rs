@@ -1,0 +1,492 @@
+//! Faces cut in two by an object in front of them. Region growing only joins pixels that touch,
+//! so the visible parts of a box face on either side of a nearer box come out as separate
+//! objects. Two pieces are one face again when they lie in one plane and the convex outline of
+//! both in the image (a plane rectangle projects to a convex quadrilateral) holds nothing but
+//! the two pieces and surfaces nearer than that plane, those surfaces cut the pieces apart,
+//! and one object among them borders both: whatever hides the gap stands in front. Two boxes
+//! flush side by side behind one box pass the same test only when they are also of one height
+//! and the box hides where they meet, which depth alone cannot tell apart.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+
+use super::segment::{NONE, Organized, SegmentParams};
+
+/// A label's pixels as a plane and an outline.
+#[derive(Debug, Clone)]
+struct Piece {
+    /// The object the face belongs to, as first labelled.
+    object: u32,
+    /// The faces it is made of.
+    faces: Vec<u32>,
+    /// Points with a return, their sum and the sum of their outer products, for the plane fit.
+    count: usize,
+    sum: Vector3<f64>,
+    sum_squares: Matrix3<f64>,
+    /// Leftmost and rightmost pixel per row (`None` where the piece has none), enough for the
+    /// convex hull.
+    rows: Vec<Option<(u32, u32)>>,
+}
+
+impl Piece {
+    fn new(height: usize, object: u32, face: u32) -> Self {
+        Self {
+            object,
+            faces: vec![face],
+            count: 0,
+            sum: Vector3::zeros(),
+            sum_squares: Matrix3::zeros(),
+            rows: vec![None; height],
+        }
+    }
+
+    fn add(&mut self, x: u32, y: usize, point: Option<&Point3<f32>>) {
+        let row = &mut self.rows[y];
+        *row = Some(match *row {
+            None => (x, x),
+            Some((lo, hi)) => (lo.min(x), hi.max(x)),
+        });
+        if let Some(p) = point {
+            let v = p.coords.cast::<f64>();
+            self.count += 1;
+            self.sum += v;
+            self.sum_squares += v * v.transpose();
+        }
+    }
+
+    fn merge(&self, other: &Piece) -> Piece {
+        let rows = self
+            .rows
+            .iter()
+            .zip(&other.rows)
+            .map(|(a, b)| match (a, b) {
+                (Some(a), Some(b)) => Some((a.0.min(b.0), a.1.max(b.1))),
+                (a, b) => a.or(*b),
+            })
+            .collect();
+        Piece {
+            object: self.object,
+            faces: [self.faces.as_slice(), other.faces.as_slice()].concat(),
+            count: self.count + other.count,
+            sum: self.sum + other.sum,
+            sum_squares: self.sum_squares + other.sum_squares,
+            rows,
+        }
+    }
+
+    /// The least-squares plane (centroid, unit normal facing `eye`) and the RMS distance of
+    /// the points from it.
+    fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+        if self.count < 3 {
+            return None;
+        }
+        let n = self.count as f64;
+        let centroid = self.sum / n;
+        let covariance = self.sum_squares / n - centroid * centroid.transpose();
+        let eigen = SymmetricEigen::new(covariance);
+        let k = eigen.eigenvalues.imin();
+        let mut normal: Vector3<f64> = eigen.eigenvectors.column(k).into_owned();
+        if normal.dot(&(eye.coords.cast::<f64>() - centroid)) < 0.0 {
+            normal = -normal;
+        }
+        Some((centroid, normal, eigen.eigenvalues[k].max(0.0).sqrt()))
+    }
+
+    /// Convex hull of the pixel centres, counter-clockwise in image coordinates (monotone
+    /// chain over the rows' end pixels).
+    fn hull(&self) -> Vec<(f64, f64)> {
+        let mut points: Vec<(f64, f64)> = Vec::new();
+        for (y, row) in self.rows.iter().enumerate() {
+            if let Some((lo, hi)) = row {
+                points.push((f64::from(*lo), y as f64));
+                if hi != lo {
+                    points.push((f64::from(*hi), y as f64));
+                }
+            }
+        }
+        points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+            (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+        };
+        if points.len() < 3 {
+            return points;
+        }
+        // Lower chain left to right, upper chain back; each ends where the other starts.
+        let mut hull: Vec<(f64, f64)> = Vec::with_capacity(points.len() + 1);
+        let mut chain = |ordered: &mut dyn Iterator<Item = &(f64, f64)>| {
+            let start = hull.len();
+            for &p in ordered {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+                {
+                    hull.pop();
+                }
+                hull.push(p);
+            }
+            hull.pop();
+        };
+        chain(&mut points.iter());
+        chain(&mut points.iter().rev());
+        hull
+    }
+}
+
+/// What the pixels inside a hull show, relative to one plane.
+#[derive(Debug, Default, Clone)]
+struct Inside {
+    /// The two faces' own pixels.
+    own: usize,
+    /// Surfaces nearer to the camera than the plane: what hides the gap.
+    nearer: usize,
+    /// Anything else with a return: the background behind the plane, another object in it,
+    /// the shelf.
+    stray: usize,
+    /// Whether the nearer surfaces cut the two objects apart inside the hull. Two boxes flush
+    /// side by side are joined by the narrow gap between them, which shows the wall behind or
+    /// nothing; a face seen on both sides of an occluder is not.
+    separated: bool,
+    /// The objects whose pixels are the nearer surfaces.
+    nearer_objects: HashSet<u32>,
+}
+
+/// Which of the two objects a label belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    First,
+    Second,
+    Neither,
+}
+
+/// The columns a convex polygon covers in row `y`, or `None` if it misses the row.
+fn span(hull: &[(f64, f64)], y: f64) -> Option<(f64, f64)> {
+    let mut range: Option<(f64, f64)> = None;
+    let mut widen = |x: f64| {
+        range = Some(match range {
+            None => (x, x),
+            Some((lo, hi)) => (lo.min(x), hi.max(x)),
+        });
+    };
+    for (k, &a) in hull.iter().enumerate() {
+        let b = hull[(k + 1) % hull.len()];
+        if (a.1 - y) * (b.1 - y) <= 0.0 {
+            if a.1 == b.1 {
+                widen(a.0);
+                widen(b.0);
+            } else {
+                widen(a.0 + (y - a.1) / (b.1 - a.1) * (b.0 - a.0));
+            }
+        }
+    }
+    range
+}
+
+fn inside(
+    frame: &Organized,
+    labels: &[u32],
+    side: impl Fn(usize) -> Side,
+    piece: &Piece,
+    centroid: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    nearer_by: f64,
+) -> Inside {
+    let hull = piece.hull();
+    let mut tally = Inside::default();
+    if hull.len() < 3 {
+        return tally;
+    }
+    let (mut top, mut bottom, mut left, mut right) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in &hull {
+        (top, bottom) = (top.min(p.1), bottom.max(p.1));
+        (left, right) = (left.min(p.0), right.max(p.0));
+    }
+    let w = frame.width;
+    let (x0, y0) = (left.max(0.0) as usize, top.max(0.0) as usize);
+    let (x1, y1) = (
+        (right as usize).min(w - 1),
+        (bottom as usize).min(frame.height - 1),
+    );
+    let gw = x1 + 1 - x0;
+    // The hull's pixels: which object they show, or whether they let a path through.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Cell {
+        Outside,
+        Object(Side),
+        Nearer,
+        Open,
+    }
+    let mut grid = vec![Cell::Outside; gw * (y1 + 1 - y0)];
+    for y in y0..=y1 {
+        let Some((lo, hi)) = span(&hull, y as f64) else {
+            continue;
+        };
+        let (from, to) = ((lo - 1e-6).ceil().max(0.0), (hi + 1e-6).floor());
+        if to < from {
+            continue;
+        }
+        for x in from as usize..=(to as usize).min(x1) {
+            let i = y * w + x;
+            let cell = match side(i) {
+                Side::Neither if frame.valid(i) => {
+                    let d = normal.dot(&(frame.points[i].coords.cast::<f64>() - centroid));
+                    if d > nearer_by {
+                        tally.nearer += 1;
+                        if labels[i] != NONE {
+                            tally.nearer_objects.insert(labels[i]);
+                        }
+                        Cell::Nearer
+                    } else {
+                        tally.stray += 1;
+                        Cell::Open
+                    }
+                }
+                // No return: a sensor's hole or shadow says nothing about the plane, but a
+                // path may run through it.
+                Side::Neither => Cell::Open,
+                s => {
+                    tally.own += 1;
+                    Cell::Object(s)
+                }
+            };
+            grid[(y - y0) * gw + x - x0] = cell;
+        }
+    }
+    // Flood from the first object through everything but nearer surfaces.
+    let mut seen = vec![false; grid.len()];
+    let mut queue: Vec<usize> = (0..grid.len())
+        .filter(|&k| grid[k] == Cell::Object(Side::First))
+        .collect();
+    for &k in &queue {
+        seen[k] = true;
+    }
+    let gh = grid.len() / gw;
+    tally.separated = true;
+    while let Some(k) = queue.pop() {
+        let (x, y) = (k % gw, k / gw);
+        let next = [
+            (x > 0).then(|| k - 1),
+            (x + 1 < gw).then_some(k + 1),
+            (y > 0).then(|| k - gw),
+            (y + 1 < gh).then_some(k + gw),
+        ];
+        for j in next.into_iter().flatten() {
+            if seen[j] {
+                continue;
+            }
+            match grid[j] {
+                Cell::Object(Side::Second) => {
+                    tally.separated = false;
+                    return tally;
+                }
+                Cell::Outside | Cell::Nearer => {}
+                _ => {
+                    seen[j] = true;
+                    queue.push(j);
+                }
+            }
+        }
+    }
+    tally
+}
+
+/// Joins objects whose faces are pieces of one plane separated by something nearer (see the
+/// module's comment). `labels` holds each pixel's object and `faces` its face, [`NONE`] for
+/// none; objects join by relabelling.
+pub(super) fn join_occluded(
+    labels: &mut [u32],
+    faces: &[u32],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    if params.occluded_distance <= 0.0 {
+        return;
+    }
+    let (w, h) = (frame.width, frame.height);
+    // One piece per face, knowing its object.
+    let mut by_face: BTreeMap<u32, Piece> = BTreeMap::new();
+    for (i, (&object, &face)) in labels.iter().zip(faces).enumerate() {
+        if object == NONE || face == NONE {
+            continue;
+        }
+        let piece = by_face
+            .entry(face)
+            .or_insert_with(|| Piece::new(h, object, face));
+        piece.add(
+            (i % w) as u32,
+            i / w,
+            frame.valid(i).then(|| &frame.points[i]),
+        );
+    }
+    // Objects that touch are already judged by region growing: two coplanar faces sharing a
+    // border belong to two flush boxes, not to one face. Objects a few pixels apart along a
+    // row or column are neighbours: an occluder borders what it hides across the sensor's
+    // shadow at its edge.
+    const NEIGHBOUR_REACH: usize = 3;
+    let mut touching: HashSet<(u32, u32)> = HashSet::new();
+    let mut neighbours: HashSet<(u32, u32)> = HashSet::new();
+    for i in 0..w * h {
+        let a = labels[i];
+        if a == NONE {
+            continue;
+        }
+        let (x, y) = (i % w, i / w);
+        for k in 1..=NEIGHBOUR_REACH {
+            for j in [
+                (x + k < w).then_some(i + k),
+                (y + k < h).then_some(i + k * w),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                let b = labels[j];
+                if b != NONE && b != a {
+                    neighbours.insert((a.min(b), a.max(b)));
+                    if k == 1 {
+                        touching.insert((a.min(b), a.max(b)));
+                    }
+                }
+            }
+        }
+    }
+    let distance = f64::from(params.occluded_distance);
+    let cos_angle = f64::from(params.occluded_angle).cos();
+    let eye = frame.eye;
+    let mut pieces: Vec<Piece> = by_face
+        .into_values()
+        .filter(|p| p.count >= params.min_patch)
+        .collect();
+    // Objects as groups of the labels they started as.
+    let mut group: HashMap<u32, u32> = HashMap::new();
+    let root = |group: &HashMap<u32, u32>, mut l: u32| {
+        while let Some(&up) = group.get(&l) {
+            l = up;
+        }
+        l
+    };
+    // Whether any label of group `a` is paired with one of group `b`.
+    let linked = |pairs: &HashSet<(u32, u32)>, group: &HashMap<u32, u32>, a: u32, b: u32| {
+        pairs.iter().any(|&(x, y)| {
+            let (rx, ry) = (root(group, x), root(group, y));
+            (rx, ry) == (a, b) || (rx, ry) == (b, a)
+        })
+    };
+    // Join the best pair, then look again: a face cut in three comes together piece by piece.
+    loop {
+        let planes: Vec<_> = pieces
+            .iter()
+            .map(|p| p.plane(&eye).filter(|plane| plane.2 <= distance / 2.0))
+            .collect();
+        let mut best: Option<(f64, usize, usize)> = None;
+        for a in 0..pieces.len() {
+            let Some((ca, na, _)) = planes[a] else {
+                continue;
+            };
+            let ga = root(&group, pieces[a].object);
+            for b in a + 1..pieces.len() {
+                let Some((cb, nb, _)) = planes[b] else {
+                    continue;
+                };
+                let gb = root(&group, pieces[b].object);
+                if ga == gb
+                    || na.dot(&nb) < cos_angle
+                    || na.dot(&(cb - ca)).abs() > distance
+                    || nb.dot(&(ca - cb)).abs() > distance
+                    || linked(&touching, &group, ga, gb)
+                {
+                    continue;
+                }
+                let joined = pieces[a].merge(&pieces[b]);
+                let Some((c, n, rms)) = joined.plane(&eye) else {
+                    continue;
+                };
+                if rms > distance / 2.0 {
+                    continue;
+                }
+                // Only the two faces are the pieces: the rest of their objects (a top face
+                // above its front) is judged against the plane like anything else.
+                let (fa, fb) = (&pieces[a].faces, &pieces[b].faces);
+                let side = |i: usize| match faces[i] {
+                    f if fa.contains(&f) => Side::First,
+                    f if fb.contains(&f) => Side::Second,
+                    _ => Side::Neither,
+                };
+                let tally = inside(frame, labels, side, &joined, &c, &n, distance);
+                let hull = (tally.own + tally.nearer + tally.stray).max(1) as f64;
+                let stray = tally.stray as f64 / hull;
+                if stray <= f64::from(params.occluded_stray)
+                    && tally.separated
+                    && tally.nearer_objects.iter().any(|&c| {
+                        let gc = root(&group, c);
+                        gc != ga
+                            && gc != gb
+                            && linked(&neighbours, &group, ga, gc)
+                            && linked(&neighbours, &group, gb, gc)
+                    })
+                    && best.is_none_or(|b| stray < b.0)
+                {
+                    best = Some((stray, a, b));
+                }
+            }
+        }
+        let Some((_, a, b)) = best else {
+            break;
+        };
+        let (ga, gb) = (
+            root(&group, pieces[a].object),
+            root(&group, pieces[b].object),
+        );
+        group.insert(ga.max(gb), ga.min(gb));
+        pieces[a] = pieces[a].merge(&pieces[b]);
+        pieces.remove(b);
+    }
+    for l in labels.iter_mut() {
+        if *l != NONE {
+            *l = root(&group, *l);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn piece_of(pixels: &[(u32, usize)], height: usize) -> Piece {
+        let mut p = Piece::new(height, 0, 0);
+        for &(x, y) in pixels {
+            p.add(x, y, None);
+        }
+        p
+    }
+
+    #[test]
+    fn the_hull_of_a_filled_rectangle_is_its_corners() {
+        let pixels: Vec<(u32, usize)> = (2..6).flat_map(|y| (3..9).map(move |x| (x, y))).collect();
+        let mut hull = piece_of(&pixels, 8).hull();
+        hull.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        assert_eq!(hull, vec![(3.0, 2.0), (3.0, 5.0), (8.0, 2.0), (8.0, 5.0)]);
+    }
+
+    #[test]
+    fn two_pieces_hull_covers_the_gap_between_them() {
+        // Two 2 x 3 blocks with three empty columns between them: the hull spans all of it.
+        let block = |x0: u32| (0..3).flat_map(move |y| (x0..x0 + 2).map(move |x| (x, y)));
+        let a = piece_of(&block(0).collect::<Vec<_>>(), 3);
+        let b = piece_of(&block(5).collect::<Vec<_>>(), 3);
+        let hull = a.merge(&b).hull();
+        assert_eq!(hull.len(), 4, "{hull:?}");
+        for y in 0..3 {
+            assert_eq!(span(&hull, f64::from(y)), Some((0.0, 6.0)));
+        }
+        assert_eq!(span(&hull, 3.5), None);
+    }
+
+    #[test]
+    fn a_slanted_edge_narrows_the_span() {
+        let hull = vec![(0.0, 0.0), (4.0, 0.0), (0.0, 4.0)];
+        let (lo, hi) = span(&hull, 2.0).unwrap();
+        assert!(
+            (lo - 0.0).abs() < 1e-9 && (hi - 2.0).abs() < 1e-9,
+            "{lo} {hi}"
+        );
+    }
+}
