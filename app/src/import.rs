@@ -268,7 +268,7 @@ pub fn import(args: &ImportArgs) -> Result<()> {
             "scene": args.out.display().to_string(),
             "width": scene.depth.width(),
             "height": scene.depth.height(),
-            "method": args.frame.method.name(),
+            "method": params.method.name(),
             "objects": scene.objects.iter().map(|o| json!({
                 "id": o.id,
                 "bbox": [o.bbox.x, o.bbox.y, o.bbox.width, o.bbox.height],
@@ -434,7 +434,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let doc = json!({
         "scenes": args.scenes,
         "objects": objects,
-        "method": args.method.name(),
+        "method": params.method.name(),
         "mean_iou": iou_sum / n,
         "count_accuracy": right as f64 / n,
         "scenes_too_few": too_few,
@@ -463,7 +463,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
              classes right for {:.1} % of objects",
             args.scenes,
             objects,
-            args.method.name(),
+            params.method.name(),
             iou_sum / n,
             100.0 * right as f64 / n,
             median(&mut centre),

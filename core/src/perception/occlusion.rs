@@ -317,10 +317,12 @@ pub(super) fn join_occluded(
             frame.valid(i).then(|| &frame.points[i]),
         );
     }
-    // Objects that touch are already judged by region growing: two coplanar faces sharing a
-    // border belong to two flush boxes, not to one face. Objects a few pixels apart along a
-    // row or column are neighbours: an occluder borders what it hides across the sensor's
-    // shadow at its edge.
+    // Faces that touch are already judged by region growing: two coplanar faces sharing a
+    // border belong to two flush boxes, not to one face. (Their objects may touch elsewhere:
+    // a box's top borders both pieces of its front, but one object takes one face of each
+    // direction, so the second piece stayed apart.) Objects a few pixels apart along a row or
+    // column are neighbours: an occluder borders what it hides across the sensor's shadow at
+    // its edge.
     const NEIGHBOUR_REACH: usize = 3;
     let mut touching: HashSet<(u32, u32)> = HashSet::new();
     let mut neighbours: HashSet<(u32, u32)> = HashSet::new();
@@ -341,9 +343,10 @@ pub(super) fn join_occluded(
                 let b = labels[j];
                 if b != NONE && b != a {
                     neighbours.insert((a.min(b), a.max(b)));
-                    if k == 1 {
-                        touching.insert((a.min(b), a.max(b)));
-                    }
+                }
+                let (fa, fb) = (faces[i], faces[j]);
+                if k == 1 && b != NONE && fa != NONE && fb != NONE && fa != fb {
+                    touching.insert((fa.min(fb), fa.max(fb)));
                 }
             }
         }
@@ -391,7 +394,12 @@ pub(super) fn join_occluded(
                     || na.dot(&nb) < cos_angle
                     || na.dot(&(cb - ca)).abs() > distance
                     || nb.dot(&(ca - cb)).abs() > distance
-                    || linked(&touching, &group, ga, gb)
+                    || pieces[a].faces.iter().any(|&x| {
+                        pieces[b]
+                            .faces
+                            .iter()
+                            .any(|&y| touching.contains(&(x.min(y), x.max(y))))
+                    })
                 {
                     continue;
                 }

@@ -1168,6 +1168,33 @@ mod tests {
     }
 
     #[test]
+    fn a_front_cut_in_two_below_a_top_seen_whole_is_one_object() {
+        // The box in front hides the middle of the back box's front but not its top, which
+        // borders both pieces of the front: one object takes one face of each direction, so
+        // region growing leaves the second piece apart, touching the first object.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.20, 0.04], [0.26, 0.10, 0.08], 0.0),
+                (2, [0.165, 0.06, 0.045], [0.06, 0.06, 0.09], 0.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        let off = SegmentParams {
+            occluded_distance: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &off).predicted,
+            3,
+            "the case the test is about"
+        );
+    }
+
+    #[test]
     fn boxes_of_two_heights_behind_one_box_stay_apart() {
         // Flush side by side at the back, their fronts in one plane; the box in front hides
         // where they meet. The taller one's top stands above the other's, with the wall behind.
