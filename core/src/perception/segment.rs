@@ -1141,15 +1141,11 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_face_cut_in_two_by_a_box_in_front_is_one_object() {
-        // A wide box at the back, a tall narrow one in front of its middle: the back box shows
-        // left and right of it.
+    /// A wide box at the back and a narrow one in front of its middle: found as two objects,
+    /// and as three with the occlusion step off.
+    fn assert_back_face_joins_across(back: ([f64; 3], [f64; 3]), front: ([f64; 3], [f64; 3])) {
         let scene = turned_scene_of(
-            &[
-                (1, [0.165, 0.20, 0.04], [0.26, 0.06, 0.08], 0.0),
-                (2, [0.165, 0.06, 0.07], [0.06, 0.06, 0.14], 0.0),
-            ],
+            &[(1, back.0, back.1, 0.0), (2, front.0, front.1, 0.0)],
             640,
             480,
         );
@@ -1168,29 +1164,22 @@ mod tests {
     }
 
     #[test]
+    fn a_face_cut_in_two_by_a_box_in_front_is_one_object() {
+        // The box in front is taller than the one behind, which shows left and right of it.
+        assert_back_face_joins_across(
+            ([0.165, 0.20, 0.04], [0.26, 0.06, 0.08]),
+            ([0.165, 0.06, 0.07], [0.06, 0.06, 0.14]),
+        );
+    }
+
+    #[test]
     fn a_front_cut_in_two_below_a_top_seen_whole_is_one_object() {
         // The box in front hides the middle of the back box's front but not its top, which
         // borders both pieces of the front: one object takes one face of each direction, so
         // region growing leaves the second piece apart, touching the first object.
-        let scene = turned_scene_of(
-            &[
-                (1, [0.165, 0.20, 0.04], [0.26, 0.10, 0.08], 0.0),
-                (2, [0.165, 0.06, 0.045], [0.06, 0.06, 0.09], 0.0),
-            ],
-            640,
-            480,
-        );
-        let scores = found(&scene, &SegmentParams::default());
-        assert_eq!(scores.predicted, 2, "{scores:?}");
-        assert!(scores.mean_iou() > 0.9, "{scores:?}");
-        let off = SegmentParams {
-            occluded_distance: 0.0,
-            ..SegmentParams::default()
-        };
-        assert_eq!(
-            found(&scene, &off).predicted,
-            3,
-            "the case the test is about"
+        assert_back_face_joins_across(
+            ([0.165, 0.20, 0.04], [0.26, 0.10, 0.08]),
+            ([0.165, 0.06, 0.045], [0.06, 0.06, 0.09]),
         );
     }
 
