@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 
 use super::segment::{NONE, Organized, SegmentParams};
 
-/// A label's pixels as a plane and an outline.
+/// A face's pixels as a plane and an outline.
 #[derive(Debug, Clone)]
 struct Piece {
     /// The object the face belongs to, as first labelled.
@@ -142,7 +142,7 @@ struct Inside {
     /// Anything else with a return: the background behind the plane, another object in it,
     /// the shelf.
     stray: usize,
-    /// Whether the nearer surfaces cut the two objects apart inside the hull. Two boxes flush
+    /// Whether the nearer surfaces cut the two faces apart inside the hull. Two boxes flush
     /// side by side are joined by the narrow gap between them, which shows the wall behind or
     /// nothing; a face seen on both sides of an occluder is not.
     separated: bool,
@@ -150,7 +150,7 @@ struct Inside {
     nearer_objects: HashSet<u32>,
 }
 
-/// Which of the two objects a label belongs to.
+/// Which of the two faces a pixel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
     First,
@@ -181,6 +181,8 @@ fn span(hull: &[(f64, f64)], y: f64) -> Option<(f64, f64)> {
     range
 }
 
+/// Tallies the pixels inside the convex hull of `piece` (the two faces, told apart by `side`)
+/// against the plane through `centroid` with `normal`, facing the camera.
 fn inside(
     frame: &Organized,
     labels: &[u32],

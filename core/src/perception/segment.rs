@@ -103,14 +103,14 @@ pub struct SegmentParams {
     /// another borders it along its bottom edge, whatever way their faces turn. 0 turns the
     /// test off.
     pub edge_alignment: f32,
-    /// Two objects that do not touch are one face cut in two by something in front of it when
-    /// both lie within this distance of one plane (and their points within half of it)...
-    /// 0 turns the test off.
+    /// Two objects are one face cut in two by something in front of it when a face of each
+    /// (faces that do not touch) lies within this distance of one plane, their points within
+    /// half of it... 0 turns the test off.
     pub occluded_distance: f32,
     /// ...their planes' normals are within this angle...
     pub occluded_angle: f32,
-    /// ...and at most this share of the image between and around them (their convex outline)
-    /// shows anything but the two pieces and surfaces nearer than their plane.
+    /// ...and at most this share of their convex outline in the image shows anything but the
+    /// two faces and surfaces nearer than their plane (docs/import.md gives the other tests).
     pub occluded_stray: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
