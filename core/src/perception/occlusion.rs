@@ -375,12 +375,11 @@ pub(super) fn join_occluded(
             (rx, ry) == (a, b) || (rx, ry) == (b, a)
         })
     };
+    // Each piece's plane, when its points lie in one.
+    let flat = |p: &Piece| p.plane(&eye).filter(|plane| plane.2 <= distance / 2.0);
+    let mut planes: Vec<_> = pieces.iter().map(flat).collect();
     // Join the best pair, then look again: a face cut in three comes together piece by piece.
     loop {
-        let planes: Vec<_> = pieces
-            .iter()
-            .map(|p| p.plane(&eye).filter(|plane| plane.2 <= distance / 2.0))
-            .collect();
         let mut best: Option<(f64, usize, usize)> = None;
         for a in 0..pieces.len() {
             let Some((ca, na, _)) = planes[a] else {
@@ -406,12 +405,9 @@ pub(super) fn join_occluded(
                     continue;
                 }
                 let joined = pieces[a].merge(&pieces[b]);
-                let Some((c, n, rms)) = joined.plane(&eye) else {
+                let Some((c, n, _)) = flat(&joined) else {
                     continue;
                 };
-                if rms > distance / 2.0 {
-                    continue;
-                }
                 // Only the two faces are the pieces: the rest of their objects (a top face
                 // above its front) is judged against the plane like anything else.
                 let (fa, fb) = (&pieces[a].faces, &pieces[b].faces);
@@ -448,6 +444,8 @@ pub(super) fn join_occluded(
         group.insert(ga.max(gb), ga.min(gb));
         pieces[a] = pieces[a].merge(&pieces[b]);
         pieces.remove(b);
+        planes[a] = flat(&pieces[a]);
+        planes.remove(b);
     }
     for l in labels.iter_mut() {
         if *l != NONE {
