@@ -193,6 +193,7 @@ def main() -> None:
             "loss": "focal, alpha_1 = 0.25, alpha_0 = 0.75, gamma = 2 (paper 000 eq. 1)",
             "optimizer": "Adam",
             "lr": train_args["lr"],
+            "schedule": train_args.get("schedule", "plateau"),
             "batch": train_args["batch"],
             "seed": train_args["seed"],
             "epochs": state["epoch"],
@@ -216,6 +217,7 @@ def main() -> None:
             f"python training/train.py --data {data_name} --work run "
             f"--batch {train_args['batch']} --lr {train_args['lr']} --seed {train_args['seed']}"
             f" --patience {train_args['patience']} --epochs {train_args['epochs']}"
+            f" --schedule {train_args.get('schedule', 'plateau')}"
             f" --lr-factor {train_args.get('lr_factor', 0.3)}",
             f"python training/export.py --data {data_name} --work run --out {args.out}",
         ],

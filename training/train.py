@@ -93,9 +93,12 @@ def main() -> None:
                    help="stop after this many epochs without a better validation loss")
     p.add_argument("--batch", type=int, default=24, help="batch size (paper 000: 24)")
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (paper 000: 0.001)")
+    p.add_argument("--schedule", choices=["cosine", "plateau"], default="cosine",
+                   help="cosine: the rate falls from --lr to 0 over --epochs, batch by batch; "
+                        "plateau: it is multiplied by --lr-factor after two epochs without a "
+                        "better validation loss")
     p.add_argument("--lr-factor", type=float, default=0.3,
-                   help="learning rate multiplier after two epochs without a better "
-                        "validation loss")
+                   help="the plateau schedule's multiplier")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--device", default="cpu", help="cpu, or cuda when there is a GPU")
@@ -127,10 +130,17 @@ def main() -> None:
 
     net = CollapseNet().to(device)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
-    # The rate drops when the validation loss stalls; early stopping ends the run after
-    # --patience epochs without improvement, so a drop gets a chance to pay off first.
-    schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=args.lr_factor,
-                                                          patience=1)
+    batches = (len(train) + args.batch - 1) // args.batch
+    if args.schedule == "cosine":
+        # A rate annealed to 0 over a fixed number of epochs ends on a settled model; the
+        # plateau schedule's best epoch (13 epochs, shipped before) came while the rate was
+        # still at its start value.
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs * batches)
+    else:
+        # The rate drops when the validation loss stalls; early stopping ends the run after
+        # --patience epochs without improvement, so a drop gets a chance to pay off first.
+        schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=args.lr_factor,
+                                                              patience=1)
     state = {"epoch": 0, "best_val_loss": float("inf"), "best_epoch": 0, "stale": 0,
              "history": []}
     ckpt_path = os.path.join(args.work, "checkpoint.pt")
@@ -141,7 +151,7 @@ def main() -> None:
         state = ckpt["state"]
         if "schedule" in ckpt:
             schedule.load_state_dict(ckpt["schedule"])
-        else:  # a checkpoint from before the schedule: replay its decisions
+        elif args.schedule == "plateau":  # a checkpoint from before the schedule: replay it
             for row in state["history"]:
                 schedule.step(row["val_loss"])
         log.info("resumed after epoch %d (best validation loss %.5f at epoch %d)",
@@ -158,9 +168,9 @@ def main() -> None:
         order = rng.permutation(len(train))
         flips = rng.random(len(train)) < 0.5
         net.train()
+        lr_at_start = opt.param_groups[0]["lr"]
         loss_sum, seen = 0.0, 0
         epoch_start = tick = time.time()
-        batches = (len(order) + args.batch - 1) // args.batch
         for b in range(batches):
             idx = order[b * args.batch:(b + 1) * args.batch]
             d, t, y = batch(train, train_depth, idx, flips[idx], device)
@@ -168,6 +178,8 @@ def main() -> None:
             loss = focal_loss(net(d, t), y)
             loss.backward()
             opt.step()
+            if args.schedule == "cosine":
+                schedule.step()
             loss_sum += loss.item() * len(idx)
             seen += len(idx)
             if time.time() - tick > 60 or b + 1 == batches:
@@ -175,9 +187,10 @@ def main() -> None:
                          len(order), loss_sum / seen, seen / (time.time() - epoch_start))
                 tick = time.time()
         val_metrics = evaluate(net, val, val_depth, device)
-        row = {"epoch": epoch, "lr": opt.param_groups[0]["lr"], "train_loss": loss_sum / seen,
+        row = {"epoch": epoch, "lr": lr_at_start, "train_loss": loss_sum / seen,
                **{f"val_{k}": v for k, v in val_metrics.items()}}
-        schedule.step(val_metrics["loss"])
+        if args.schedule == "plateau":
+            schedule.step(val_metrics["loss"])
         state["history"].append(row)
         state["epoch"] = epoch
         if val_metrics["loss"] < state["best_val_loss"]:
