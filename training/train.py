@@ -132,9 +132,8 @@ def main() -> None:
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches = (len(train) + args.batch - 1) // args.batch
     if args.schedule == "cosine":
-        # A rate annealed to 0 over a fixed number of epochs ends on a settled model; the
-        # plateau schedule's best epoch (13 epochs, shipped before) came while the rate was
-        # still at its start value.
+        # A rate annealed to 0 over a fixed number of epochs ends on a settled model; the first
+        # shipped model, on the plateau schedule, had its best epoch at the starting rate.
         schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs * batches)
     else:
         # The rate drops when the validation loss stalls; early stopping ends the run after
@@ -146,6 +145,10 @@ def main() -> None:
     ckpt_path = os.path.join(args.work, "checkpoint.pt")
     if args.resume and os.path.exists(ckpt_path):
         ckpt = torch.load(ckpt_path, map_location=device, weights_only=False)
+        trained_with = ckpt.get("args", {}).get("schedule", "plateau")
+        if trained_with != args.schedule:
+            sys.exit(f"{ckpt_path}: trained with --schedule {trained_with}; resume with the same "
+                     f"schedule (asked for {args.schedule})")
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         state = ckpt["state"]
