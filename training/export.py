@@ -146,6 +146,8 @@ def main() -> None:
         digest = hashlib.sha256(f.read()).hexdigest()
     state = ckpt["state"]
     train_args = ckpt["args"]
+    # Checkpoints from before --schedule existed were all trained on the plateau schedule.
+    schedule = train_args.get("schedule", "plateau")
     data_name = os.path.basename(os.path.normpath(args.data))
     card = {
         "format": "cairn-collapse-model/1",
@@ -193,7 +195,7 @@ def main() -> None:
             "loss": "focal, alpha_1 = 0.25, alpha_0 = 0.75, gamma = 2 (paper 000 eq. 1)",
             "optimizer": "Adam",
             "lr": train_args["lr"],
-            "schedule": train_args.get("schedule", "plateau"),
+            "schedule": schedule,
             "batch": train_args["batch"],
             "seed": train_args["seed"],
             "epochs": state["epoch"],
@@ -217,7 +219,7 @@ def main() -> None:
             f"python training/train.py --data {data_name} --work run "
             f"--batch {train_args['batch']} --lr {train_args['lr']} --seed {train_args['seed']}"
             f" --patience {train_args['patience']} --epochs {train_args['epochs']}"
-            f" --schedule {train_args.get('schedule', 'plateau')}"
+            f" --schedule {schedule}"
             f" --lr-factor {train_args.get('lr_factor', 0.3)}",
             f"python training/export.py --data {data_name} --work run --out {args.out}",
         ],
