@@ -215,6 +215,7 @@ fn inside(
         Outside,
         Object(Side),
         Nearer,
+        Stray,
         Open,
     }
     let mut grid = vec![Cell::Outside; gw * (y1 + 1 - y0)];
@@ -230,16 +231,22 @@ fn inside(
             let i = y * w + x;
             let cell = match side(i) {
                 Side::Neither if frame.valid(i) => {
-                    let d = normal.dot(&(frame.points[i].coords.cast::<f64>() - centroid));
-                    if d > nearer_by {
+                    let point = frame.points[i].coords.cast::<f64>();
+                    // How far in front of the plane the surface stands along the line of
+                    // sight, which is how depth and its noise are measured: a box resting on a
+                    // top seen at a grazing angle rises millimetres off the plane, but stands
+                    // centimetres in front of it as the camera looks.
+                    let d = normal.dot(&(point - centroid));
+                    let sight = (point - frame.eye.coords.cast::<f64>()).normalize();
+                    let along_sight = d / normal.dot(&sight).abs().max(1e-3);
+                    if along_sight > nearer_by {
                         tally.nearer += 1;
                         if labels[i] != NONE {
                             tally.nearer_objects.insert(labels[i]);
                         }
                         Cell::Nearer
                     } else {
-                        tally.stray += 1;
-                        Cell::Open
+                        Cell::Stray
                     }
                 }
                 // No return: a sensor's hole or shadow says nothing about the plane, but a
@@ -253,6 +260,40 @@ fn inside(
             grid[(y - y0) * gw + x - x0] = cell;
         }
     }
+    let gh = grid.len() / gw;
+    let pixel = |k: usize| (y0 + k / gw) * w + x0 + k % gw;
+    // What stands in front stands on something: the foot of a box resting on the plane is
+    // within noise of it, yet it is the occluder's, not a gap in it.
+    let own_objects: HashSet<u32> = (0..grid.len())
+        .filter(|&k| matches!(grid[k], Cell::Object(_)))
+        .map(|k| labels[pixel(k)])
+        .collect();
+    let mut foot: Vec<usize> = (0..grid.len())
+        .filter(|&k| grid[k] == Cell::Nearer)
+        .collect();
+    while let Some(k) = foot.pop() {
+        let label = labels[pixel(k)];
+        if label == NONE || own_objects.contains(&label) {
+            continue;
+        }
+        let (x, y) = (k % gw, k / gw);
+        for j in [
+            (x > 0).then(|| k - 1),
+            (x + 1 < gw).then_some(k + 1),
+            (y > 0).then(|| k - gw),
+            (y + 1 < gh).then_some(k + gw),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            if grid[j] == Cell::Stray && labels[pixel(j)] == label {
+                grid[j] = Cell::Nearer;
+                tally.nearer += 1;
+                foot.push(j);
+            }
+        }
+    }
+    tally.stray = grid.iter().filter(|&&c| c == Cell::Stray).count();
     // Flood from the first object through everything but nearer surfaces.
     let mut seen = vec![false; grid.len()];
     let mut queue: Vec<usize> = (0..grid.len())
@@ -261,7 +302,6 @@ fn inside(
     for &k in &queue {
         seen[k] = true;
     }
-    let gh = grid.len() / gw;
     tally.separated = true;
     while let Some(k) = queue.pop() {
         let (x, y) = (k % gw, k / gw);
@@ -289,6 +329,23 @@ fn inside(
         }
     }
     tally
+}
+
+/// Whether two faces (centroid, unit normal, RMS) can be faces of one box: square to each
+/// other, or parallel and in one plane.
+fn faces_of_one_box(
+    p: &(Vector3<f64>, Vector3<f64>, f64),
+    q: &(Vector3<f64>, Vector3<f64>, f64),
+    cos_parallel: f64,
+    square_tolerance: f64,
+    distance: f64,
+) -> bool {
+    let cos = p.1.dot(&q.1);
+    if cos >= cos_parallel {
+        (p.1 + q.1).normalize().dot(&(p.0 - q.0)).abs() <= distance
+    } else {
+        cos.abs() <= square_tolerance
+    }
 }
 
 /// Joins objects whose faces are pieces of one plane separated by something nearer (see the
@@ -355,6 +412,9 @@ pub(super) fn join_occluded(
     }
     let distance = f64::from(params.occluded_distance);
     let cos_angle = f64::from(params.occluded_angle).cos();
+    // Normals this close to square count as square: twice the angle allowed between parallel
+    // ones, the faces' own noise on both sides.
+    let square_tolerance = (2.0 * f64::from(params.occluded_angle)).sin();
     let eye = frame.eye;
     let mut pieces: Vec<Piece> = by_face
         .into_values()
@@ -402,6 +462,41 @@ pub(super) fn join_occluded(
                             .any(|&y| touching.contains(&(x.min(y), x.max(y))))
                     })
                 {
+                    continue;
+                }
+                // One box's faces are parallel or square to each other, and parallel ones
+                // of one box lie in one plane: two objects whose other faces break that are
+                // two boxes, such as two of one height that a third rests on.
+                let box_like = pieces
+                    .iter()
+                    .zip(&planes)
+                    .enumerate()
+                    .all(|(p, (pp, plp))| {
+                        pieces
+                            .iter()
+                            .zip(&planes)
+                            .enumerate()
+                            .all(|(q, (pq, plq))| {
+                                let other = |k: usize, piece: &Piece, g: u32| {
+                                    k != a && k != b && root(&group, piece.object) == g
+                                };
+                                match (plp, plq) {
+                                    (Some(fp), Some(fq))
+                                        if other(p, pp, ga) && other(q, pq, gb) =>
+                                    {
+                                        faces_of_one_box(
+                                            fp,
+                                            fq,
+                                            cos_angle,
+                                            square_tolerance,
+                                            distance,
+                                        )
+                                    }
+                                    _ => true,
+                                }
+                            })
+                    });
+                if !box_like {
                     continue;
                 }
                 let joined = pieces[a].merge(&pieces[b]);

@@ -1184,6 +1184,52 @@ mod tests {
     }
 
     #[test]
+    fn a_top_cut_in_two_by_a_box_standing_on_it_is_one_object() {
+        // The box standing on the long one's top hides the top's middle; the top's two pieces
+        // are parallel, so region growing gives the second its own object. The standing box
+        // rises from the top's own plane: only along the line of sight does it stand in front
+        // of the top.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.15, 0.025], [0.26, 0.10, 0.05], 0.0),
+                (2, [0.165, 0.12, 0.11], [0.06, 0.05, 0.12], 0.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        let off = SegmentParams {
+            occluded_distance: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &off).predicted,
+            3,
+            "the case the test is about"
+        );
+    }
+
+    #[test]
+    fn boxes_of_one_height_under_a_third_stay_apart() {
+        // The box resting across both hides where their tops meet, and their tops lie in one
+        // plane; but the right one stands 30 mm further back, and one box has one front.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.11, 0.12, 0.03], [0.10, 0.08, 0.06], 0.0),
+                (2, [0.22, 0.15, 0.03], [0.10, 0.08, 0.06], 0.0),
+                (3, [0.165, 0.14, 0.09], [0.16, 0.05, 0.06], 0.0),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 3, "{scores:?}");
+        assert!(scores.mean_iou() > 0.85, "{scores:?}");
+    }
+
+    #[test]
     fn boxes_of_two_heights_behind_one_box_stay_apart() {
         // Flush side by side at the back, their fronts in one plane; the box in front hides
         // where they meet. The taller one's top stands above the other's, with the wall behind.
