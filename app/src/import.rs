@@ -11,7 +11,7 @@ use cairn_core::perception::bag::{self, BagSelection};
 use cairn_core::perception::cloud::{self, Bounds};
 use cairn_core::perception::cluster::euclidean_clusters;
 use cairn_core::perception::depth::{self, CameraFile, DepthScale};
-use cairn_core::perception::evaluate::score_scene;
+use cairn_core::perception::evaluate::{as_imported, score_scene};
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
 use cairn_core::plan::replenish::ArrangementClass;
@@ -397,8 +397,9 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
                 .with_context(|| format!("cannot write {}", truth_dir.display()))?;
+            // The frame that was scored, so that what is saved is what was counted.
             let frame = Frame {
-                depth: scene.depth.clone(),
+                depth: as_imported(&scene.depth),
                 camera: scene.camera,
                 shelf: scene.shelf,
                 rgb: scene.rgb.clone(),

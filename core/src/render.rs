@@ -32,6 +32,8 @@ pub struct NoiseModel {
     pub edge_jump: f64,
     /// Chance that an edge pixel returns nothing.
     pub edge_dropout: f64,
+    /// Standard deviation of the colour camera's noise, per channel, in 8-bit levels.
+    pub colour_sigma: f64,
     pub seed: u64,
 }
 
@@ -45,6 +47,7 @@ impl NoiseModel {
             sigma_reference: 0.4,
             edge_jump: 0.01,
             edge_dropout: 0.5,
+            colour_sigma: 2.0,
             seed,
         }
     }
@@ -52,6 +55,20 @@ impl NoiseModel {
     pub fn sigma_at(&self, depth: f64) -> f64 {
         let d = depth - self.sigma_reference;
         self.sigma_base + self.sigma_quadratic * d * d
+    }
+
+    /// Adds the colour camera's noise in place; deterministic for the model's seed, and drawn
+    /// apart from the depth's, so the depth noise is the same with or without it.
+    pub fn apply_colour(&self, rgb: &mut RgbImage) {
+        if self.colour_sigma <= 0.0 {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0xC010_0125);
+        let noise = Normal::new(0.0, self.colour_sigma).expect("sigma is positive");
+        for channel in rgb.iter_mut() {
+            let v = f64::from(*channel) + noise.sample(&mut rng);
+            *channel = v.round().clamp(0.0, 255.0) as u8;
+        }
     }
 
     /// Adds noise in place; deterministic for the model's seed.
@@ -128,6 +145,7 @@ pub fn render_noisy(
     let mut r = render(camera, shelf, boxes);
     if let Some(n) = noise {
         n.apply(&mut r.depth);
+        n.apply_colour(&mut r.rgb);
     }
     r
 }

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Rotation3};
 
 use super::segment::{SegmentParams, segment};
 use crate::plan::replenish::{ArrangementClass, classify};
-use crate::scene::{LabelImage, ObjectId, OrientedBox, Scene};
+use crate::scene::{DepthImage, LabelImage, ObjectId, OrientedBox, Scene};
 
 /// A true object and the predicted one it was matched with (None when unmatched).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,16 +157,27 @@ pub fn visible_truth(masks: &LabelImage, min_pixels: usize) -> LabelImage {
     visible
 }
 
-/// Segments a scene's depth image as an import would and scores it against the scene's own
-/// masks and boxes, counting the objects that show at least `params.min_object` pixels.
-pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
-    // What an import reads: depth as a scene folder or a 16-bit camera image holds it, whole
-    // millimetres.
-    let mut depth = scene.depth.clone();
+/// The depth an import reads of a generated scene: as a scene folder or a 16-bit camera image
+/// holds it, whole millimetres.
+pub fn as_imported(depth: &DepthImage) -> DepthImage {
+    let mut depth = depth.clone();
     for d in depth.iter_mut() {
         *d = (*d * 1000.0).round() / 1000.0;
     }
-    let seg = segment(&depth, &scene.camera, &scene.shelf, params);
+    depth
+}
+
+/// Segments a scene's depth image as an import would and scores it against the scene's own
+/// masks and boxes, counting the objects that show at least `params.min_object` pixels.
+pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
+    let depth = as_imported(&scene.depth);
+    let seg = segment(
+        &depth,
+        scene.rgb.as_ref(),
+        &scene.camera,
+        &scene.shelf,
+        params,
+    );
     let truth = visible_truth(&scene.masks, params.min_object);
     let masks = match_masks(&truth, &seg.masks);
     let boxes = masks

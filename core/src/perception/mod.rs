@@ -47,7 +47,13 @@ pub struct Frame {
 /// Segments a frame and makes a scene of it. Objects are labelled `object-N`; support relations
 /// are left for an annotator or a predictor.
 pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segmentation) {
-    let seg = segment::segment(&frame.depth, &frame.camera, &frame.shelf, params);
+    let seg = segment::segment(
+        &frame.depth,
+        frame.rgb.as_ref(),
+        &frame.camera,
+        &frame.shelf,
+        params,
+    );
     let boxes2d = mask_boxes(&seg.masks);
     let objects = boxes2d
         .iter()

@@ -16,7 +16,7 @@ use super::cluster::euclidean_clusters;
 use super::obb::{DecompositionParams, decompose, face_box};
 use super::occlusion::join_occluded;
 use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
-use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, Shelf};
+use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, RgbImage, Shelf};
 
 /// Which way clusters are found once the shelf is gone.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -87,6 +87,11 @@ pub struct SegmentParams {
     /// Region growing: a pixel joins a region when its normal is within this angle of the
     /// region's mean normal.
     pub smoothness: f32,
+    /// Region growing, with a colour image registered to the depth: neighbouring pixels are one
+    /// surface only when their chromaticities (each channel's share of the pixel's brightness,
+    /// which shading leaves alone) differ by less than this. Separates goods of different
+    /// colours whose fronts stand flush, which depth cannot. 0 leaves colour out.
+    pub colour_jump: f32,
     /// Regions smaller than this (pixels) join the neighbour they share most border with.
     pub min_patch: usize,
     /// Two patches meeting at an edge are one object when the edge is convex by at least this
@@ -148,6 +153,7 @@ impl Default for SegmentParams {
             continuity_per_pixel: 5.0,
             max_gap: 0.03,
             smoothness: 20f32.to_radians(),
+            colour_jump: COLOUR_JUMP,
             min_patch: 250,
             convexity: 0.0,
             parallel: 0.2,
@@ -207,6 +213,7 @@ impl SegmentParams {
             "continuity_per_pixel" => self.continuity_per_pixel = number()? as f32,
             "max_gap" => self.max_gap = mm()?,
             "smoothness" => self.smoothness = degrees()?,
+            "colour_jump" => self.colour_jump = number()? as f32,
             "min_patch" => self.min_patch = count()?,
             "convexity" => {
                 // The one signed parameter: a small negative value tolerates slightly concave
@@ -267,6 +274,9 @@ pub(super) struct Organized {
     footprint: Vec<f32>,
     /// The camera's position, world frame.
     pub(super) eye: Point3<f32>,
+    /// Chromaticity (red and green shares of r + g + b) per pixel, from a colour image
+    /// registered to the depth; None without one, NaN where a pixel is too dark to tell.
+    chroma: Option<Vec<[f32; 2]>>,
 }
 
 impl Organized {
@@ -287,6 +297,44 @@ impl Organized {
         }
         d.norm() <= params.max_gap && ni.dot(&d).abs() <= limit && nj.dot(&d).abs() <= limit
     }
+
+    /// Whether neighbouring pixels show one colour, as far as the colour image tells.
+    fn same_colour(&self, i: usize, j: usize, params: &SegmentParams) -> bool {
+        let Some(chroma) = &self.chroma else {
+            return true;
+        };
+        if params.colour_jump <= 0.0 {
+            return true;
+        }
+        let (a, b) = (chroma[i], chroma[j]);
+        let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+        // NaN (too dark) compares false, and says nothing against joining.
+        d.is_nan() || d < params.colour_jump
+    }
+}
+
+/// Chromaticity of every pixel; NaN where r + g + b is under this, noise swamping the shares.
+const MIN_BRIGHTNESS: f32 = 60.0;
+
+/// Default of `SegmentParams::colour_jump`.
+/// Off: printed packaging has colour edges inside its faces, and a face split by colour never
+/// joins again (its pieces are parallel). Cells whose goods are plain-coloured turn it on;
+/// docs/import.md gives the value and what it gains.
+const COLOUR_JUMP: f32 = 0.0;
+
+fn chromaticity(colour: &RgbImage) -> Vec<[f32; 2]> {
+    colour
+        .pixels()
+        .map(|p| {
+            let [r, g, b] = p.0.map(f32::from);
+            let sum = r + g + b;
+            if sum < MIN_BRIGHTNESS {
+                [f32::NAN; 2]
+            } else {
+                [r / sum, g / sum]
+            }
+        })
+        .collect()
 }
 
 fn smooth_depth(depth: &DepthImage, radius: u32, jump: f32) -> Vec<f32> {
@@ -317,7 +365,12 @@ fn smooth_depth(depth: &DepthImage, radius: u32, jump: f32) -> Vec<f32> {
     out
 }
 
-fn organize(depth: &DepthImage, camera: &Camera, params: &SegmentParams) -> Organized {
+fn organize(
+    depth: &DepthImage,
+    colour: Option<&RgbImage>,
+    camera: &Camera,
+    params: &SegmentParams,
+) -> Organized {
     let (w, h) = (depth.width() as usize, depth.height() as usize);
     let smoothed = smooth_depth(depth, params.smoothing_radius, params.smoothing_jump);
     let unproject = cloud::Unprojection::new(camera);
@@ -378,17 +431,21 @@ fn organize(depth: &DepthImage, camera: &Camera, params: &SegmentParams) -> Orga
         normals,
         footprint,
         eye,
+        chroma: colour
+            .filter(|c| c.dimensions() == depth.dimensions())
+            .map(chromaticity),
     }
 }
 
 /// Segments a depth frame seen by `camera` into objects in `shelf`.
 pub fn segment(
     depth: &DepthImage,
+    colour: Option<&RgbImage>,
     camera: &Camera,
     shelf: &Shelf,
     params: &SegmentParams,
 ) -> Segmentation {
-    let frame = organize(depth, camera, params);
+    let frame = organize(depth, colour, camera, params);
     let bounds = Bounds::around(shelf, params.margin, params.front_reach);
     // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
@@ -544,7 +601,10 @@ fn region_growing(
                 if region[j] != NONE || !foreground[j] || frame.normals[j] == Vector3::zeros() {
                     continue;
                 }
-                if frame.continuous(i, j, params) && frame.normals[j].dot(&mean) >= cos_smooth {
+                if frame.continuous(i, j, params)
+                    && frame.same_colour(i, j, params)
+                    && frame.normals[j].dot(&mean) >= cos_smooth
+                {
                     region[j] = id;
                     sum += frame.normals[j];
                     queue.push(j);
@@ -1083,7 +1143,7 @@ mod tests {
         params: &SegmentParams,
     ) -> super::super::evaluate::MaskScores {
         let (camera, shelf, depth, truth) = scene;
-        let seg = segment(depth, camera, shelf, params);
+        let seg = segment(depth, None, camera, shelf, params);
         super::super::evaluate::match_masks(truth, &seg.masks)
     }
 
@@ -1304,7 +1364,7 @@ mod tests {
                 method,
                 ..SegmentParams::default()
             };
-            let seg = segment(&depth, &camera, &shelf, &params);
+            let seg = segment(&depth, None, &camera, &shelf, &params);
             let scores = super::super::evaluate::match_masks(&truth, &seg.masks);
             assert_eq!(scores.predicted, 2, "{method:?}");
             assert!(scores.mean_iou() > 0.85, "{method:?}: {scores:?}");
@@ -1339,6 +1399,42 @@ mod tests {
             "a small solid object keeps its label"
         );
         assert!(!labels.contains(&2));
+    }
+
+    #[test]
+    fn colour_parts_boxes_stacked_flush_that_depth_cannot() {
+        // One box on another, fronts and sides flush: one block in depth, two colours.
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let block = |id, z| {
+            (
+                id,
+                OrientedBox::new(
+                    Point3::new(0.165, 0.12, z),
+                    Vector3::new(0.12, 0.10, 0.06),
+                    rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]),
+                ),
+            )
+        };
+        let boxes = [block(1, 0.03), block(2, 0.09)];
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let count = |colour: Option<&RgbImage>, colour_jump: f32| {
+            let params = SegmentParams {
+                colour_jump,
+                ..SegmentParams::default()
+            };
+            let seg = segment(&view.depth, colour, &camera, &shelf, &params);
+            super::super::evaluate::match_masks(&view.masks, &seg.masks)
+        };
+        let with_colour = count(Some(&view.rgb), 0.04);
+        assert_eq!(with_colour.predicted, 2, "{with_colour:?}");
+        assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
+        assert_eq!(count(None, 0.04).predicted, 1, "depth alone sees one block");
+        assert_eq!(
+            count(Some(&view.rgb), 0.0).predicted,
+            1,
+            "0 leaves colour out"
+        );
     }
 
     #[test]
