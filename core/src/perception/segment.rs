@@ -1273,13 +1273,13 @@ mod tests {
 
     #[test]
     fn boxes_of_one_height_under_a_third_stay_apart() {
-        // The box resting across both hides where their tops meet, and their tops lie in one
-        // plane; but the right one stands 30 mm further back, and one box has one front.
+        // The tall box standing across both hides where their tops meet, and their tops lie
+        // in one plane; but the right one stands 30 mm further back, and one box has one front.
         let scene = turned_scene_of(
             &[
-                (1, [0.11, 0.12, 0.03], [0.10, 0.08, 0.06], 0.0),
-                (2, [0.22, 0.15, 0.03], [0.10, 0.08, 0.06], 0.0),
-                (3, [0.165, 0.14, 0.09], [0.16, 0.05, 0.06], 0.0),
+                (1, [0.11, 0.13, 0.03], [0.10, 0.10, 0.06], 0.0),
+                (2, [0.215, 0.16, 0.03], [0.10, 0.10, 0.06], 0.0),
+                (3, [0.165, 0.10, 0.12], [0.06, 0.05, 0.12], 0.0),
             ],
             640,
             480,
