@@ -300,12 +300,10 @@ impl Organized {
 
     /// Whether neighbouring pixels show one colour, as far as the colour image tells.
     fn same_colour(&self, i: usize, j: usize, params: &SegmentParams) -> bool {
+        // No chromaticities without a colour image or with `colour_jump` 0.
         let Some(chroma) = &self.chroma else {
             return true;
         };
-        if params.colour_jump <= 0.0 {
-            return true;
-        }
         let (a, b) = (chroma[i], chroma[j]);
         let d = (a[0] - b[0]).hypot(a[1] - b[1]);
         // NaN (too dark) compares false, and says nothing against joining.
@@ -432,7 +430,7 @@ fn organize(
         footprint,
         eye,
         chroma: colour
-            .filter(|c| c.dimensions() == depth.dimensions())
+            .filter(|c| params.colour_jump > 0.0 && c.dimensions() == depth.dimensions())
             .map(chromaticity),
     }
 }
