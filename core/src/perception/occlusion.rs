@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 
-use super::segment::{NONE, Organized, SegmentParams};
+use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
 
 /// A face's pixels as a plane and an outline.
 #[derive(Debug, Clone)]
@@ -276,16 +276,7 @@ fn inside(
         if label == NONE || own_objects.contains(&label) {
             continue;
         }
-        let (x, y) = (k % gw, k / gw);
-        for j in [
-            (x > 0).then(|| k - 1),
-            (x + 1 < gw).then_some(k + 1),
-            (y > 0).then(|| k - gw),
-            (y + 1 < gh).then_some(k + gw),
-        ]
-        .into_iter()
-        .flatten()
-        {
+        for j in four_neighbours(k, gw, gh) {
             if grid[j] == Cell::Stray && labels[pixel(j)] == label {
                 grid[j] = Cell::Nearer;
                 tally.nearer += 1;
@@ -304,14 +295,7 @@ fn inside(
     }
     tally.separated = true;
     while let Some(k) = queue.pop() {
-        let (x, y) = (k % gw, k / gw);
-        let next = [
-            (x > 0).then(|| k - 1),
-            (x + 1 < gw).then_some(k + 1),
-            (y > 0).then(|| k - gw),
-            (y + 1 < gh).then_some(k + gw),
-        ];
-        for j in next.into_iter().flatten() {
+        for j in four_neighbours(k, gw, gh) {
             if seen[j] {
                 continue;
             }
@@ -467,35 +451,21 @@ pub(super) fn join_occluded(
                 // One box's faces are parallel or square to each other, and parallel ones
                 // of one box lie in one plane: two objects whose other faces break that are
                 // two boxes, such as two of one height that a third rests on.
-                let box_like = pieces
-                    .iter()
-                    .zip(&planes)
-                    .enumerate()
-                    .all(|(p, (pp, plp))| {
-                        pieces
-                            .iter()
-                            .zip(&planes)
-                            .enumerate()
-                            .all(|(q, (pq, plq))| {
-                                let other = |k: usize, piece: &Piece, g: u32| {
-                                    k != a && k != b && root(&group, piece.object) == g
-                                };
-                                match (plp, plq) {
-                                    (Some(fp), Some(fq))
-                                        if other(p, pp, ga) && other(q, pq, gb) =>
-                                    {
-                                        faces_of_one_box(
-                                            fp,
-                                            fq,
-                                            cos_angle,
-                                            square_tolerance,
-                                            distance,
-                                        )
-                                    }
-                                    _ => true,
-                                }
-                            })
-                    });
+                let groups = &group;
+                let others = |g: u32| {
+                    pieces
+                        .iter()
+                        .zip(&planes)
+                        .enumerate()
+                        .filter(move |&(k, (piece, _))| {
+                            k != a && k != b && root(groups, piece.object) == g
+                        })
+                        .filter_map(|(_, (_, plane))| plane.as_ref())
+                };
+                let box_like = others(ga).all(|p| {
+                    others(gb)
+                        .all(|q| faces_of_one_box(p, q, cos_angle, square_tolerance, distance))
+                });
                 if !box_like {
                     continue;
                 }

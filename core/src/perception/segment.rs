@@ -534,7 +534,7 @@ fn forward_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usiz
         .flatten()
 }
 
-fn four_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+pub(super) fn four_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
     let (x, y) = (i % w, i / w);
     [
         (x > 0).then(|| i - 1),
@@ -1199,11 +1199,11 @@ mod tests {
         }
     }
 
-    /// A wide box at the back and a narrow one in front of its middle: found as two objects,
+    /// A box whose face the other box cuts in two, seen from the camera: found as two objects,
     /// and as three with the occlusion step off.
-    fn assert_back_face_joins_across(back: ([f64; 3], [f64; 3]), front: ([f64; 3], [f64; 3])) {
+    fn assert_cut_face_joins(cut: ([f64; 3], [f64; 3]), cutter: ([f64; 3], [f64; 3])) {
         let scene = turned_scene_of(
-            &[(1, back.0, back.1, 0.0), (2, front.0, front.1, 0.0)],
+            &[(1, cut.0, cut.1, 0.0), (2, cutter.0, cutter.1, 0.0)],
             640,
             480,
         );
@@ -1224,7 +1224,7 @@ mod tests {
     #[test]
     fn a_face_cut_in_two_by_a_box_in_front_is_one_object() {
         // The box in front is taller than the one behind, which shows left and right of it.
-        assert_back_face_joins_across(
+        assert_cut_face_joins(
             ([0.165, 0.20, 0.04], [0.26, 0.06, 0.08]),
             ([0.165, 0.06, 0.07], [0.06, 0.06, 0.14]),
         );
@@ -1235,7 +1235,7 @@ mod tests {
         // The box in front hides the middle of the back box's front but not its top, which
         // borders both pieces of the front: one object takes one face of each direction, so
         // region growing leaves the second piece apart, touching the first object.
-        assert_back_face_joins_across(
+        assert_cut_face_joins(
             ([0.165, 0.20, 0.04], [0.26, 0.10, 0.08]),
             ([0.165, 0.06, 0.045], [0.06, 0.06, 0.09]),
         );
@@ -1247,25 +1247,9 @@ mod tests {
         // are parallel, so region growing gives the second its own object. The standing box
         // rises from the top's own plane: only along the line of sight does it stand in front
         // of the top.
-        let scene = turned_scene_of(
-            &[
-                (1, [0.165, 0.15, 0.025], [0.26, 0.10, 0.05], 0.0),
-                (2, [0.165, 0.12, 0.11], [0.06, 0.05, 0.12], 0.0),
-            ],
-            640,
-            480,
-        );
-        let scores = found(&scene, &SegmentParams::default());
-        assert_eq!(scores.predicted, 2, "{scores:?}");
-        assert!(scores.mean_iou() > 0.9, "{scores:?}");
-        let off = SegmentParams {
-            occluded_distance: 0.0,
-            ..SegmentParams::default()
-        };
-        assert_eq!(
-            found(&scene, &off).predicted,
-            3,
-            "the case the test is about"
+        assert_cut_face_joins(
+            ([0.165, 0.15, 0.025], [0.26, 0.10, 0.05]),
+            ([0.165, 0.12, 0.11], [0.06, 0.05, 0.12]),
         );
     }
 
