@@ -5,7 +5,10 @@
 //! the two pieces and surfaces nearer than that plane, those surfaces cut the pieces apart,
 //! and one object among them borders both: whatever hides the gap stands in front. Two boxes
 //! flush side by side behind one box pass the same test only when they are also of one height
-//! and the box hides where they meet, which depth alone cannot tell apart.
+//! and the box hides where they meet, which depth alone cannot tell apart. Two faces of one box
+//! whose shared edge is hidden join the same way: square to each other, each behind the other's
+//! plane, reaching along one stretch of the line where their planes cross, with the hull judged
+//! against the surface the two planes make.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -148,7 +151,16 @@ struct Inside {
     separated: bool,
     /// The objects whose pixels are the nearer surfaces.
     nearer_objects: HashSet<u32>,
+    /// Of two square faces: their pixels in front of the other face's plane, which no box's
+    /// faces have.
+    beyond_crease: usize,
+    /// Of two square faces: how far each reaches along the line where their planes cross.
+    along_crease: [Option<(f64, f64)>; 2],
 }
+
+/// Of two square faces of one box, the share of the shorter one's reach along their crease
+/// that the other's must cover.
+const MIN_CREASE_OVERLAP: f64 = 0.5;
 
 /// Which of the two faces a pixel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -182,18 +194,38 @@ fn span(hull: &[(f64, f64)], y: f64) -> Option<(f64, f64)> {
 }
 
 /// Tallies the pixels inside the convex hull of `piece` (the two faces, told apart by `side`)
-/// against the plane through `centroid` with `normal`, facing the camera.
+/// against the surface of `planes` (centroid, unit normal facing the camera): one plane, or
+/// two square ones meeting convexly.
 fn inside(
     frame: &Organized,
     labels: &[u32],
     side: impl Fn(usize) -> Side,
     piece: &Piece,
-    centroid: &Vector3<f64>,
-    normal: &Vector3<f64>,
+    planes: &[(Vector3<f64>, Vector3<f64>)],
     nearer_by: f64,
 ) -> Inside {
     let hull = piece.hull();
     let mut tally = Inside::default();
+    // How far in front of the surface a pixel's point stands along the line of sight, which
+    // is how depth and its noise are measured: a box resting on a top seen at a grazing angle
+    // rises millimetres off the plane, but stands centimetres in front of it as the camera
+    // looks. A convex surface of two planes is entered through the later of them, so a point
+    // is in front of it when it is in front of either.
+    let eye = frame.eye.coords.cast::<f64>();
+    let crease = match planes {
+        [a, b] => a.1.cross(&b.1).try_normalize(1e-9),
+        _ => None,
+    };
+    let in_front = |i: usize, planes: &[(Vector3<f64>, Vector3<f64>)]| {
+        let point = frame.points[i].coords.cast::<f64>();
+        let sight = (point - eye).normalize();
+        planes
+            .iter()
+            .map(|(centroid, normal)| {
+                normal.dot(&(point - centroid)) / normal.dot(&sight).abs().max(1e-3)
+            })
+            .fold(f64::MIN, f64::max)
+    };
     if hull.len() < 3 {
         return tally;
     }
@@ -231,15 +263,7 @@ fn inside(
             let i = y * w + x;
             let cell = match side(i) {
                 Side::Neither if frame.valid(i) => {
-                    let point = frame.points[i].coords.cast::<f64>();
-                    // How far in front of the plane the surface stands along the line of
-                    // sight, which is how depth and its noise are measured: a box resting on a
-                    // top seen at a grazing angle rises millimetres off the plane, but stands
-                    // centimetres in front of it as the camera looks.
-                    let d = normal.dot(&(point - centroid));
-                    let sight = (point - frame.eye.coords.cast::<f64>()).normalize();
-                    let along_sight = d / normal.dot(&sight).abs().max(1e-3);
-                    if along_sight > nearer_by {
+                    if in_front(i, planes) > nearer_by {
                         tally.nearer += 1;
                         if labels[i] != NONE {
                             tally.nearer_objects.insert(labels[i]);
@@ -254,6 +278,23 @@ fn inside(
                 Side::Neither => Cell::Open,
                 s => {
                     tally.own += 1;
+                    // A face of a box lies behind the plane of its other face.
+                    let other = match (planes, s) {
+                        ([first, second], side) => {
+                            Some(if side == Side::First { second } else { first })
+                        }
+                        _ => None,
+                    };
+                    if frame.valid(i)
+                        && other.is_some_and(|p| in_front(i, std::slice::from_ref(p)) > nearer_by)
+                    {
+                        tally.beyond_crease += 1;
+                    }
+                    if let (Some(crease), true) = (crease, frame.valid(i)) {
+                        let t = crease.dot(&frame.points[i].coords.cast::<f64>());
+                        let span = &mut tally.along_crease[usize::from(s == Side::Second)];
+                        *span = Some(span.map_or((t, t), |(lo, hi)| (lo.min(t), hi.max(t))));
+                    }
                     Cell::Object(s)
                 }
             };
@@ -332,8 +373,8 @@ fn faces_of_one_box(
     }
 }
 
-/// Joins objects whose faces are pieces of one plane separated by something nearer (see the
-/// module's comment). `labels` holds each pixel's object and `faces` its face, [`NONE`] for
+/// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
+/// something nearer (see the module's comment). `labels` holds each pixel's object and `faces` its face, [`NONE`] for
 /// none; objects join by relabelling.
 pub(super) fn join_occluded(
     labels: &mut [u32],
@@ -424,7 +465,7 @@ pub(super) fn join_occluded(
     let mut planes: Vec<_> = pieces.iter().map(flat).collect();
     // Join the best pair, then look again: a face cut in three comes together piece by piece.
     loop {
-        let mut best: Option<(f64, usize, usize)> = None;
+        let mut best: Option<(f64, usize, usize, bool)> = None;
         for a in 0..pieces.len() {
             let Some((ca, na, _)) = planes[a] else {
                 continue;
@@ -435,10 +476,16 @@ pub(super) fn join_occluded(
                     continue;
                 };
                 let gb = root(&group, pieces[b].object);
+                let coplanar = na.dot(&nb) >= cos_angle
+                    && na.dot(&(cb - ca)).abs() <= distance
+                    && nb.dot(&(ca - cb)).abs() <= distance;
+                // Two faces of one box whose shared edge is hidden: square to each other, each
+                // behind the other's plane.
+                let square = na.dot(&nb).abs() <= square_tolerance
+                    && na.dot(&(cb - ca)) < -distance
+                    && nb.dot(&(ca - cb)) < -distance;
                 if ga == gb
-                    || na.dot(&nb) < cos_angle
-                    || na.dot(&(cb - ca)).abs() > distance
-                    || nb.dot(&(ca - cb)).abs() > distance
+                    || !(coplanar || square)
                     || pieces[a].faces.iter().any(|&x| {
                         pieces[b]
                             .faces
@@ -470,36 +517,54 @@ pub(super) fn join_occluded(
                     continue;
                 }
                 let joined = pieces[a].merge(&pieces[b]);
-                let Some((c, n, _)) = flat(&joined) else {
-                    continue;
+                let surface = if coplanar {
+                    let Some((c, n, _)) = flat(&joined) else {
+                        continue;
+                    };
+                    vec![(c, n)]
+                } else {
+                    vec![(ca, na), (cb, nb)]
                 };
                 // Only the two faces are the pieces: the rest of their objects (a top face
-                // above its front) is judged against the plane like anything else.
+                // above its front) is judged against the surface like anything else.
                 let (fa, fb) = (&pieces[a].faces, &pieces[b].faces);
                 let side = |i: usize| match faces[i] {
                     f if fa.contains(&f) => Side::First,
                     f if fb.contains(&f) => Side::Second,
                     _ => Side::Neither,
                 };
-                let tally = inside(frame, labels, side, &joined, &c, &n, distance);
+                let tally = inside(frame, labels, side, &joined, &surface, distance);
                 let hull = (tally.own + tally.nearer + tally.stray).max(1) as f64;
                 let stray = tally.stray as f64 / hull;
+                let beyond = tally.beyond_crease as f64 / tally.own.max(1) as f64;
+                // Two faces of a box share the edge along their crease: what shows of each
+                // covers much of one stretch of it.
+                let overlap = match tally.along_crease {
+                    [Some(x), Some(y)] => {
+                        (x.1.min(y.1) - x.0.max(y.0)).max(0.0)
+                            / (x.1 - x.0).min(y.1 - y.0).max(1e-6)
+                    }
+                    _ => 1.0,
+                };
+                let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
+                    let gc = root(&group, c);
+                    gc != ga
+                        && gc != gb
+                        && linked(&neighbours, &group, ga, gc)
+                        && linked(&neighbours, &group, gb, gc)
+                });
                 if stray <= f64::from(params.occluded_stray)
+                    && beyond <= f64::from(params.occluded_stray)
+                    && overlap >= MIN_CREASE_OVERLAP
                     && tally.separated
-                    && tally.nearer_objects.iter().any(|&c| {
-                        let gc = root(&group, c);
-                        gc != ga
-                            && gc != gb
-                            && linked(&neighbours, &group, ga, gc)
-                            && linked(&neighbours, &group, gb, gc)
-                    })
+                    && occluder_borders_both
                     && best.is_none_or(|b| stray < b.0)
                 {
-                    best = Some((stray, a, b));
+                    best = Some((stray, a, b, coplanar));
                 }
             }
         }
-        let Some((_, a, b)) = best else {
+        let Some((_, a, b, coplanar)) = best else {
             break;
         };
         let (ga, gb) = (
@@ -507,10 +572,13 @@ pub(super) fn join_occluded(
             root(&group, pieces[b].object),
         );
         group.insert(ga.max(gb), ga.min(gb));
-        pieces[a] = pieces[a].merge(&pieces[b]);
-        pieces.remove(b);
-        planes[a] = flat(&pieces[a]);
-        planes.remove(b);
+        // Pieces of one plane become one piece; square faces stay two, each with its plane.
+        if coplanar {
+            pieces[a] = pieces[a].merge(&pieces[b]);
+            pieces.remove(b);
+            planes[a] = flat(&pieces[a]);
+            planes.remove(b);
+        }
     }
     for l in labels.iter_mut() {
         if *l != NONE {

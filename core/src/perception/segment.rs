@@ -738,24 +738,31 @@ fn region_growing(
     }
     // Most convex edges first. A box shows each of its faces' directions once, so two objects
     // do not join when that would put two parallel faces into one: the top that two boxes of
-    // one height share in depth joins one of their fronts, not both.
+    // one height share in depth joins one of their fronts, not both. Parallel faces within
+    // `occluded_distance` of one plane are the exception: they are one face that something in
+    // front cut in two.
     convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-    let mut faces: HashMap<u32, Vec<Vector3<f32>>> = HashMap::new();
+    // Each object's faces as (centroid, unit normal).
+    type Face = (Vector3<f32>, Vector3<f32>);
+    let mut faces: HashMap<u32, Vec<Face>> = HashMap::new();
+    let plane_of = |p: u32| {
+        let s = stats[p as usize];
+        (s.0 / s.2 as f32, s.1.normalize())
+    };
     for (_, a, b) in convex {
         let (ra, rb) = (uf.find(a), uf.find(b));
         if ra == rb {
             continue;
         }
-        let face = |r: u32, p: u32| {
-            faces
-                .get(&r)
-                .cloned()
-                .unwrap_or_else(|| vec![stats[p as usize].1.normalize()])
-        };
+        let face = |r: u32, p: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(p)]);
         let (fa, fb) = (face(ra, a), face(rb, b));
-        let clash = fa
-            .iter()
-            .any(|x| fb.iter().any(|y| (x - y).norm() < params.parallel));
+        let clash = fa.iter().any(|(cx, nx)| {
+            fb.iter().any(|(cy, ny)| {
+                (nx - ny).norm() < params.parallel
+                    && (nx.dot(&(cy - cx)).abs() > params.occluded_distance
+                        || ny.dot(&(cx - cy)).abs() > params.occluded_distance)
+            })
+        });
         if clash {
             continue;
         }
@@ -1202,8 +1209,13 @@ mod tests {
     /// A box whose face the other box cuts in two, seen from the camera: found as two objects,
     /// and as three with the occlusion step off.
     fn assert_cut_face_joins(cut: ([f64; 3], [f64; 3]), cutter: ([f64; 3], [f64; 3])) {
+        assert_cut_box_joins((cut.0, cut.1, 0.0), cutter);
+    }
+
+    /// The same for a box turned by some degrees about the vertical.
+    fn assert_cut_box_joins(cut: ([f64; 3], [f64; 3], f64), cutter: ([f64; 3], [f64; 3])) {
         let scene = turned_scene_of(
-            &[(1, cut.0, cut.1, 0.0), (2, cutter.0, cutter.1, 0.0)],
+            &[(1, cut.0, cut.1, cut.2), (2, cutter.0, cutter.1, 0.0)],
             640,
             480,
         );
@@ -1242,6 +1254,27 @@ mod tests {
     }
 
     #[test]
+    fn region_growing_takes_both_pieces_of_a_front_below_one_top() {
+        // As above, with the occlusion step unable to join anything: the top's convex edges
+        // with both pieces join them, as the pieces lie in one plane.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.20, 0.04], [0.26, 0.10, 0.08], 0.0),
+                (2, [0.165, 0.06, 0.045], [0.06, 0.06, 0.09], 0.0),
+            ],
+            640,
+            480,
+        );
+        let no_occlusion_joins = SegmentParams {
+            occluded_stray: -1.0,
+            ..SegmentParams::default()
+        };
+        let scores = found(&scene, &no_occlusion_joins);
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+    }
+
+    #[test]
     fn a_top_cut_in_two_by_a_box_standing_on_it_is_one_object() {
         // The box standing on the long one's top hides the top's middle; the top's two pieces
         // are parallel, so region growing gives the second its own object. The standing box
@@ -1250,6 +1283,16 @@ mod tests {
         assert_cut_face_joins(
             ([0.165, 0.15, 0.025], [0.26, 0.10, 0.05]),
             ([0.165, 0.12, 0.11], [0.06, 0.05, 0.12]),
+        );
+    }
+
+    #[test]
+    fn a_box_whose_edge_is_hidden_by_a_post_in_front_is_one_object() {
+        // Turned by 45 degrees, the box shows two fronts square to each other; the post hides
+        // where they meet, and both rise above the camera, which sees no top to join them.
+        assert_cut_box_joins(
+            ([0.165, 0.18, 0.10], [0.10, 0.10, 0.20], 45.0),
+            ([0.165, 0.05, 0.11], [0.04, 0.04, 0.22]),
         );
     }
 
