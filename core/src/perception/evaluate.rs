@@ -158,11 +158,13 @@ pub fn visible_truth(masks: &LabelImage, min_pixels: usize) -> LabelImage {
 }
 
 /// The depth an import reads of a generated scene: as a scene folder or a 16-bit camera image
-/// holds it, whole millimetres.
+/// holds it, whole millimetres, scaled to metres the way reading one does (times 0.001, which
+/// is not always the same float as over 1000), so that a saved scene imports bit for bit as
+/// it was scored.
 pub fn as_imported(depth: &DepthImage) -> DepthImage {
     let mut depth = depth.clone();
     for d in depth.iter_mut() {
-        *d = (*d * 1000.0).round() / 1000.0;
+        *d = (*d * 1000.0).round() * 0.001;
     }
     depth
 }
