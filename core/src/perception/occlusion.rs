@@ -14,7 +14,7 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 
-use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
+use super::segment::{NONE, Organized, SegmentParams, four_neighbours, same_chroma};
 
 /// A face's pixels as a plane and an outline.
 #[derive(Debug, Clone)]
@@ -441,6 +441,14 @@ pub(super) fn join_occluded(
     // ones, the faces' own noise on both sides.
     let square_tolerance = (2.0 * f64::from(params.occluded_angle)).sin();
     let eye = frame.eye;
+    // With colour, the two pieces must show one colour: boxes of one height flush behind one
+    // box, which depth cannot tell from one face cut in two, mostly differ in it.
+    let face_count = faces
+        .iter()
+        .filter(|&&f| f != NONE)
+        .max()
+        .map_or(0, |&f| f as usize + 1);
+    let colours = frame.region_colours(faces, face_count);
     let mut pieces: Vec<Piece> = by_face
         .into_values()
         .filter(|p| p.count >= params.min_patch)
@@ -486,6 +494,11 @@ pub(super) fn join_occluded(
                     && nb.dot(&(ca - cb)) < -distance;
                 if ga == gb
                     || !(coplanar || square)
+                    || !same_chroma(
+                        colours[pieces[a].faces[0] as usize],
+                        colours[pieces[b].faces[0] as usize],
+                        params,
+                    )
                     || pieces[a].faces.iter().any(|&x| {
                         pieces[b]
                             .faces

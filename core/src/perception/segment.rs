@@ -298,6 +298,26 @@ impl Organized {
         d.norm() <= params.max_gap && ni.dot(&d).abs() <= limit && nj.dot(&d).abs() <= limit
     }
 
+    /// Mean chromaticity of each of `count` regions, None where colour is off or the region
+    /// is too dark throughout to tell.
+    pub(super) fn region_colours(&self, region: &[u32], count: usize) -> Vec<Option<[f32; 2]>> {
+        let Some(chroma) = &self.chroma else {
+            return vec![None; count];
+        };
+        let mut sums = vec![([0.0f32; 2], 0usize); count];
+        for (&r, c) in region.iter().zip(chroma) {
+            if r != NONE && !c[0].is_nan() {
+                let s = &mut sums[r as usize];
+                s.0[0] += c[0];
+                s.0[1] += c[1];
+                s.1 += 1;
+            }
+        }
+        sums.into_iter()
+            .map(|(sum, n)| (n > 0).then(|| [sum[0] / n as f32, sum[1] / n as f32]))
+            .collect()
+    }
+
     /// Whether neighbouring pixels show one colour, as far as the colour image tells.
     fn same_colour(&self, i: usize, j: usize, params: &SegmentParams) -> bool {
         // No chromaticities without a colour image or with `colour_jump` 0.
@@ -308,6 +328,19 @@ impl Organized {
         let d = (a[0] - b[0]).hypot(a[1] - b[1]);
         // NaN (too dark) compares false, and says nothing against joining.
         d.is_nan() || d < params.colour_jump
+    }
+}
+
+/// Whether two mean chromaticities are one colour; unknown ones (no colour, too dark) say
+/// nothing against it.
+pub(super) fn same_chroma(
+    a: Option<[f32; 2]>,
+    b: Option<[f32; 2]>,
+    params: &SegmentParams,
+) -> bool {
+    match (a, b) {
+        (Some(x), Some(y)) => (x[0] - y[0]).hypot(x[1] - y[1]) < params.colour_jump,
+        _ => true,
     }
 }
 
@@ -666,6 +699,10 @@ fn region_growing(
         .filter(|&r| regions[r as usize] < params.min_patch || !solid[r as usize])
         .collect();
     small.sort_unstable_by_key(|&r| (regions[r as usize], r));
+    // With colour, a small region joins only a neighbour of its colour: a sliver of another
+    // box's face showing beside this one is not noise on it.
+    let colours = frame.region_colours(&region, count);
+    let alike = |a: u32, b: u32| same_chroma(colours[a as usize], colours[b as usize], params);
     for r in small {
         let root = uf.find(r);
         if size[root as usize] >= params.min_patch && solid[root as usize] {
@@ -673,6 +710,7 @@ fn region_growing(
         }
         let target = adjacent[r as usize]
             .iter()
+            .filter(|&&(n, _)| alike(r, n))
             .map(|&(n, _)| uf.find(n))
             .find(|&n| n != root);
         if let Some(other) = target {
@@ -1460,6 +1498,64 @@ mod tests {
             1,
             "0 leaves colour out"
         );
+    }
+
+    /// Objects found in `boxes` rendered with noise, with colour (`colour_jump` 0.04) and
+    /// without it.
+    fn counted_with_and_without_colour(
+        boxes: &[(ObjectId, [f64; 3], [f64; 3])],
+    ) -> (
+        super::super::evaluate::MaskScores,
+        super::super::evaluate::MaskScores,
+    ) {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let boxes: Vec<(ObjectId, OrientedBox)> = boxes
+            .iter()
+            .map(|&(id, c, s)| {
+                let upright = rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]);
+                (
+                    id,
+                    OrientedBox::new(Point3::from(c), Vector3::from(s), upright),
+                )
+            })
+            .collect();
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let count = |colour_jump: f32| {
+            let params = SegmentParams {
+                colour_jump,
+                ..SegmentParams::default()
+            };
+            let seg = segment(&view.depth, Some(&view.rgb), &camera, &shelf, &params);
+            super::super::evaluate::match_masks(&view.masks, &seg.masks)
+        };
+        (count(0.04), count(0.0))
+    }
+
+    #[test]
+    fn colour_keeps_apart_boxes_flush_behind_one_box() {
+        // Two boxes of one size side by side, fronts flush, a taller box in front hiding where
+        // they meet: one face cut in two for depth, two colours for the camera.
+        let (with_colour, depth_only) = counted_with_and_without_colour(&[
+            (1, [0.115, 0.20, 0.04], [0.10, 0.10, 0.08]),
+            (2, [0.215, 0.20, 0.04], [0.10, 0.10, 0.08]),
+            (3, [0.165, 0.06, 0.07], [0.06, 0.06, 0.14]),
+        ]);
+        assert_eq!(with_colour.predicted, 3, "{with_colour:?}");
+        assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
+        assert_eq!(depth_only.predicted, 2, "the case the test is about");
+    }
+
+    #[test]
+    fn colour_keeps_a_thin_panel_beside_a_box_apart() {
+        // A panel 4 mm thick stands flush beside a box: its front is a strip a few pixels
+        // wide, which depth takes for the box's rim.
+        let (with_colour, depth_only) = counted_with_and_without_colour(&[
+            (1, [0.14, 0.15, 0.05], [0.10, 0.10, 0.10]),
+            (2, [0.192, 0.15, 0.06], [0.004, 0.10, 0.12]),
+        ]);
+        assert_eq!(with_colour.predicted, 2, "{with_colour:?}");
+        assert_eq!(depth_only.predicted, 1, "the case the test is about");
     }
 
     #[test]
