@@ -374,8 +374,8 @@ fn faces_of_one_box(
 }
 
 /// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
-/// something nearer (see the module's comment). `labels` holds each pixel's object and `faces` its face, [`NONE`] for
-/// none; objects join by relabelling.
+/// something nearer (see the module's comment). `labels` holds each pixel's object and `faces`
+/// its face, [`NONE`] for none; objects join by relabelling.
 pub(super) fn join_occluded(
     labels: &mut [u32],
     faces: &[u32],
