@@ -403,8 +403,8 @@ pub(super) fn join_occluded(
     }
     // Faces that touch are already judged by region growing: two coplanar faces sharing a
     // border belong to two flush boxes, not to one face. (Their objects may touch elsewhere:
-    // a box's top borders both pieces of its front, but one object takes one face of each
-    // direction, so the second piece stayed apart.) Objects a few pixels apart along a row or
+    // a box's top borders both pieces of its front, and region growing leaves the second
+    // piece apart when its edge with the top fails a test.) Objects a few pixels apart along a row or
     // column are neighbours: an occluder borders what it hides across the sensor's shadow at
     // its edge.
     const NEIGHBOUR_REACH: usize = 3;

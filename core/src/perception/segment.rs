@@ -110,7 +110,8 @@ pub struct SegmentParams {
     pub edge_alignment: f32,
     /// Two objects are one face cut in two by something in front of it when a face of each
     /// (faces that do not touch) lies within this distance of one plane, their points within
-    /// half of it... 0 turns the test off.
+    /// half of it... 0 turns the test off, and region growing's exception for parallel faces
+    /// within this distance of one plane, which it otherwise lets share an object.
     pub occluded_distance: f32,
     /// ...their planes' normals are within this angle...
     pub occluded_angle: f32,
@@ -1283,8 +1284,8 @@ mod tests {
     #[test]
     fn a_front_cut_in_two_below_a_top_seen_whole_is_one_object() {
         // The box in front hides the middle of the back box's front but not its top, which
-        // borders both pieces of the front: one object takes one face of each direction, so
-        // region growing leaves the second piece apart, touching the first object.
+        // borders both pieces of the front. Region growing joins both to the top, as they lie
+        // in one plane; with the occlusion step off, that exception is off too.
         assert_cut_face_joins(
             ([0.165, 0.20, 0.04], [0.26, 0.10, 0.08]),
             ([0.165, 0.06, 0.045], [0.06, 0.06, 0.09]),
