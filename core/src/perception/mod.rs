@@ -7,6 +7,7 @@ pub mod cloud;
 pub mod cluster;
 pub mod depth;
 pub mod evaluate;
+mod flush;
 pub mod obb;
 mod occlusion;
 pub mod plane;

@@ -13,6 +13,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::cloud::{self, Bounds};
 use super::cluster::euclidean_clusters;
+use super::flush::split_flush_faces;
 use super::obb::{DecompositionParams, decompose, face_box};
 use super::occlusion::join_occluded;
 use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
@@ -118,6 +119,12 @@ pub struct SegmentParams {
     /// ...and at most this share of their convex outline in the image shows anything but the
     /// two faces and surfaces nearer than their plane (docs/import.md gives the other tests).
     pub occluded_stray: f32,
+    /// A face that is the fronts of boxes standing flush is cut in two where the cut leaves
+    /// open at least this share of the face's area: rectangle the camera sees past the plane
+    /// in. 0 turns the test off (docs/import.md).
+    pub notch_share: f32,
+    /// What the camera sees counts as past a face's plane when it is this far behind it.
+    pub notch_depth: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
     /// Euclidean clustering: the fewest voxels a cluster keeps.
@@ -163,6 +170,8 @@ impl Default for SegmentParams {
             occluded_distance: 0.01,
             occluded_angle: 10f32.to_radians(),
             occluded_stray: 0.03,
+            notch_share: 0.1,
+            notch_depth: 0.01,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
@@ -232,6 +241,8 @@ impl SegmentParams {
             "occluded_distance" => self.occluded_distance = mm()?,
             "occluded_angle" => self.occluded_angle = degrees()?,
             "occluded_stray" => self.occluded_stray = number()?.min(1.0) as f32,
+            "notch_share" => self.notch_share = number()? as f32,
+            "notch_depth" => self.notch_depth = mm()?,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
             "decomposition.threshold" => self.decomposition.threshold = number()?,
@@ -519,6 +530,9 @@ pub fn segment(
     };
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
     join_occluded(&mut labels, &faces, &frame, params);
+    if params.method == Method::RegionGrowing {
+        split_flush_faces(&mut labels, &faces, &frame, params);
+    }
     let (w, h) = (frame.width as u32, frame.height as u32);
     let mut masks = relabel(&labels, w, h, params.min_object);
     fill_holes(&mut masks, depth, params.fill_passes);
@@ -1499,6 +1513,49 @@ mod tests {
             1,
             "0 leaves colour out"
         );
+    }
+
+    #[test]
+    fn a_narrow_box_standing_flush_on_a_wide_one_is_two_objects_in_depth_alone() {
+        // Fronts in one plane: one smooth face to region growing, shaped like a T upside
+        // down. Beside the upper box the camera sees past the plane onto the lower box's top.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.12, 0.04], [0.16, 0.10, 0.08], 0.0),
+                (2, [0.165, 0.12, 0.11], [0.07, 0.10, 0.06], 0.0),
+            ],
+            640,
+            480,
+        );
+        let cut = found(&scene, &SegmentParams::default());
+        assert_eq!(cut.predicted, 2, "{cut:?}");
+        assert!(cut.mean_iou() > 0.9, "{cut:?}");
+        let uncut = SegmentParams {
+            notch_share: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &uncut).predicted,
+            1,
+            "one face without the notch test"
+        );
+    }
+
+    #[test]
+    fn a_face_hidden_in_part_by_a_box_in_front_is_not_cut() {
+        // The far box's front shows as an L, like two flush boxes, but where its rectangle is
+        // missing the camera sees the nearer box, not past the plane.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.17, 0.06], [0.18, 0.10, 0.12], 0.0),
+                (2, [0.215, 0.05, 0.03], [0.08, 0.06, 0.06], 0.0),
+            ],
+            640,
+            480,
+        );
+        let seen = found(&scene, &SegmentParams::default());
+        assert_eq!(seen.predicted, 2, "{seen:?}");
+        assert!(seen.mean_iou() > 0.9, "{seen:?}");
     }
 
     /// Objects found in `boxes` rendered with noise, with colour (`colour_jump` 0.04) and

@@ -1,0 +1,591 @@
+//! Goods standing flush: one face that is the fronts of two boxes.
+//!
+//! Boxes whose fronts lie in one plane give region growing one smooth surface and depth shows
+//! no seam between them. When the boxes differ in size, their fronts together are no
+//! rectangle but a T, an L or a step, and where the rectangle around them is empty the camera
+//! sees past their plane, to the wall or to goods further back. A face hidden in part by goods
+//! in front also leaves part of its rectangle empty, but there the camera sees something nearer
+//! than the plane. This step cuts a face in two where the cut explains open space, in the
+//! spirit of paper 003's bounding-box decomposition (eqs. 1-2), done in the face's plane and
+//! with hiding told apart from absence.
+
+use std::collections::{BTreeMap, HashMap};
+
+use nalgebra::{Point3, Vector2, Vector3};
+
+use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
+
+/// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
+const CELL: f64 = 0.004;
+/// The fewest pixels a face needs to be judged.
+const MIN_FACE_PIXELS: usize = 4000;
+/// Smaller patches are edge bands and noise, too few points for a plane; they stay with
+/// whatever part they border.
+const MIN_PATCH_PIXELS: usize = 100;
+/// Each part of a cut face is at least this long and wide, metres.
+const MIN_PART_SIDE: f64 = 0.03;
+/// The open area a cut must explain, square metres.
+const MIN_NOTCH_AREA: f64 = 6e-4;
+/// Faces further from flat than this (RMS, metres) are not judged.
+const MAX_FACE_RMS: f64 = 0.003;
+/// How many times one face may be cut.
+const MAX_CUTS: usize = 2;
+
+/// What a cell of a face's rectangle holds.
+#[derive(Debug, Clone, Copy, Default)]
+struct Cell {
+    /// Pixels of the face that fall in it.
+    filled: u32,
+    /// Pixels whose line of sight crosses the plane here and ends behind it.
+    open: u32,
+    /// Pixels whose line of sight ends in front of the plane here, or on it off the face.
+    hidden: u32,
+}
+
+impl Cell {
+    fn is_open(&self) -> bool {
+        self.filled == 0 && self.open > 0 && self.hidden == 0
+    }
+}
+
+/// A face's pixels laid on a grid in its plane, the grid's axes along its tightest rectangle.
+struct FaceGrid {
+    nu: usize,
+    nv: usize,
+    cells: Vec<Cell>,
+    /// The cell of each of the face's pixels, in the order they were given.
+    cell_of: Vec<usize>,
+}
+
+/// A range of grid cells, `[u0, u1) x [v0, v1)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Range {
+    u0: usize,
+    u1: usize,
+    v0: usize,
+    v1: usize,
+}
+
+impl Range {
+    fn area(&self) -> usize {
+        (self.u1 - self.u0) * (self.v1 - self.v0)
+    }
+
+    /// How many cells from the range a cell lies, 0 inside it.
+    fn distance(&self, u: usize, v: usize) -> usize {
+        let off = |x: usize, lo: usize, hi: usize| lo.saturating_sub(x) + x.saturating_sub(hi - 1);
+        off(u, self.u0, self.u1).max(off(v, self.v0, self.v1))
+    }
+}
+
+impl FaceGrid {
+    fn cell(&self, u: usize, v: usize) -> &Cell {
+        &self.cells[v * self.nu + u]
+    }
+
+    /// The range around the filled cells inside `within`, leaving out rows and columns with
+    /// fewer than `min_run` of them: a few pixels of an edge, or noise, are no part of a box.
+    /// None when nothing is left.
+    fn tight(&self, within: Range, min_run: usize) -> Option<Range> {
+        let mut rows = vec![0usize; within.v1 - within.v0];
+        let mut columns = vec![0usize; within.u1 - within.u0];
+        for v in within.v0..within.v1 {
+            for u in within.u0..within.u1 {
+                if self.cell(u, v).filled > 0 {
+                    rows[v - within.v0] += 1;
+                    columns[u - within.u0] += 1;
+                }
+            }
+        }
+        let span = |counts: &[usize]| {
+            let first = counts.iter().position(|&n| n >= min_run)?;
+            let last = counts.iter().rposition(|&n| n >= min_run)?;
+            Some((first, last + 1))
+        };
+        let (u0, u1) = span(&columns)?;
+        let (v0, v1) = span(&rows)?;
+        Some(Range {
+            u0: within.u0 + u0,
+            u1: within.u0 + u1,
+            v0: within.v0 + v0,
+            v1: within.v0 + v1,
+        })
+    }
+
+    fn count_open(&self, range: Range) -> usize {
+        let mut n = 0;
+        for v in range.v0..range.v1 {
+            for u in range.u0..range.u1 {
+                n += usize::from(self.cell(u, v).is_open());
+            }
+        }
+        n
+    }
+
+    /// Open cells in the strips of `part` beside its rectangle `tight` that are notches: at
+    /// least `min_side` cells across both ways and mostly open. Thin strips along an edge are
+    /// the edge's noise, not space between two boxes.
+    fn notches(&self, part: Range, tight: Range, min_side: usize) -> usize {
+        let strips = [
+            Range {
+                u1: tight.u0,
+                ..part
+            },
+            Range {
+                u0: tight.u1,
+                ..part
+            },
+            Range {
+                u0: tight.u0,
+                u1: tight.u1,
+                v1: tight.v0,
+                ..part
+            },
+            Range {
+                u0: tight.u0,
+                u1: tight.u1,
+                v0: tight.v1,
+                ..part
+            },
+        ];
+        strips
+            .iter()
+            .filter(|s| s.u1 >= s.u0 + min_side && s.v1 >= s.v0 + min_side)
+            .map(|s| (self.count_open(*s), s.area()))
+            .filter(|&(open, area)| 2 * open >= area)
+            .map(|(open, _)| open)
+            .sum()
+    }
+
+    fn count_filled(&self, range: Range) -> usize {
+        let mut n = 0;
+        for v in range.v0..range.v1 {
+            for u in range.u0..range.u1 {
+                n += usize::from(self.cell(u, v).filled > 0);
+            }
+        }
+        n
+    }
+
+    /// The best cut of the filled cells inside `part` along one grid line: the two parts'
+    /// ranges, if the cut explains enough open cells.
+    fn best_cut(&self, part: Range, params: &SegmentParams) -> Option<(Range, Range)> {
+        let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
+        let min_run = min_run();
+        let whole = self.tight(part, min_run)?;
+        let min_open = (f64::from(params.notch_share) * self.count_filled(whole) as f64)
+            .max(MIN_NOTCH_AREA / (CELL * CELL));
+        let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
+        let mut consider = |a: Range, b: Range| {
+            let (Some(ta), Some(tb)) = (self.tight(a, min_run), self.tight(b, min_run)) else {
+                return;
+            };
+            let big_enough = |r: &Range| r.u1 - r.u0 >= min_side && r.v1 - r.v0 >= min_side;
+            if !big_enough(&ta) || !big_enough(&tb) {
+                return;
+            }
+            // Open notches the two rectangles leave out are explained by the cut; open cells
+            // inside either rectangle speak against it.
+            let explained = self.notches(a, ta, min_run) + self.notches(b, tb, min_run);
+            let against = self.count_open(ta) + self.count_open(tb);
+            let score = explained.saturating_sub(2 * against);
+            // Of cuts that explain as much, the one whose rectangles cover least lies on the
+            // seam (eq. 2's measure, in the plane).
+            let key = (score, std::cmp::Reverse(ta.area() + tb.area()));
+            if (score as f64) >= min_open && best.is_none_or(|(k, _, _)| key > k) {
+                best = Some((key, a, b));
+            }
+        };
+        for cut in whole.u0 + min_side..whole.u1.saturating_sub(min_side - 1) {
+            consider(Range { u1: cut, ..whole }, Range { u0: cut, ..whole });
+        }
+        for cut in whole.v0 + min_side..whole.v1.saturating_sub(min_side - 1) {
+            consider(Range { v1: cut, ..whole }, Range { v0: cut, ..whole });
+        }
+        best.map(|(_, a, b)| (a, b))
+    }
+}
+
+/// The plane through points by PCA: centroid, unit normal facing `eye`, RMS distance.
+fn fit_plane(points: &[Point3<f64>], eye: &Point3<f64>) -> (Point3<f64>, Vector3<f64>, f64) {
+    let n = points.len() as f64;
+    let centroid = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
+    let mut cov = nalgebra::Matrix3::zeros();
+    for p in points {
+        let d = p - centroid;
+        cov += d * d.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    let k = eig.eigenvalues.imin();
+    let mut normal = eig.eigenvectors.column(k).into_owned();
+    if normal.dot(&(eye - centroid)) < 0.0 {
+        normal = -normal;
+    }
+    (centroid, normal, (eig.eigenvalues[k].max(0.0) / n).sqrt())
+}
+
+/// The convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
+fn convex_hull(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+    let mut p: Vec<Vector2<f64>> = points.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>| (a - o).perp(&(b - o));
+    let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Vector2<f64>>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for q in iter {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// The direction of the long side of the smallest rectangle around a convex polygon: one of
+/// its sides lies along an edge of the polygon.
+fn rectangle_axis(hull: &[Vector2<f64>]) -> Vector2<f64> {
+    let mut best = (f64::INFINITY, Vector2::x());
+    for i in 0..hull.len() {
+        let edge = hull[(i + 1) % hull.len()] - hull[i];
+        let Some(u) = edge.try_normalize(1e-12) else {
+            continue;
+        };
+        let v = Vector2::new(-u.y, u.x);
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for p in hull {
+            let q = Vector2::new(p.dot(&u), p.dot(&v));
+            lo = lo.inf(&q);
+            hi = hi.sup(&q);
+        }
+        let area = (hi - lo).product();
+        if area < best.0 {
+            best = (area, u);
+        }
+    }
+    best.1
+}
+
+/// Lays one face on a grid in its plane and marks what the camera sees in the rest of its
+/// rectangle. None when the face is too small or not flat.
+fn face_grid(
+    pixels: &[usize],
+    frame: &Organized,
+    in_face: &dyn Fn(usize) -> bool,
+    params: &SegmentParams,
+) -> Option<FaceGrid> {
+    if pixels.len() < MIN_FACE_PIXELS {
+        return None;
+    }
+    let eye = frame.eye.cast::<f64>();
+    let points: Vec<Point3<f64>> = pixels.iter().map(|&i| frame.points[i].cast()).collect();
+    let (centroid, normal, rms) = fit_plane(&points, &eye);
+    if rms > MAX_FACE_RMS {
+        return None;
+    }
+    let e1 = normal
+        .cross(&Vector3::z())
+        .try_normalize(1e-6)
+        .unwrap_or_else(|| normal.cross(&Vector3::x()).normalize());
+    let e2 = normal.cross(&e1);
+    let flat: Vec<Vector2<f64>> = points
+        .iter()
+        .map(|p| Vector2::new((p - centroid).dot(&e1), (p - centroid).dot(&e2)))
+        .collect();
+    let axis = rectangle_axis(&convex_hull(&flat));
+    let (u_dir, v_dir) = (e1 * axis.x + e2 * axis.y, e1 * -axis.y + e2 * axis.x);
+    let to_grid =
+        |p: &Point3<f64>| Vector2::new((p - centroid).dot(&u_dir), (p - centroid).dot(&v_dir));
+    let grid_points: Vec<Vector2<f64>> = points.iter().map(to_grid).collect();
+    let lo = grid_points
+        .iter()
+        .fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(p));
+    let hi = grid_points
+        .iter()
+        .fold(Vector2::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+    let nu = ((hi.x - lo.x) / CELL).floor() as usize + 1;
+    let nv = ((hi.y - lo.y) / CELL).floor() as usize + 1;
+    let index = |q: &Vector2<f64>| -> Option<usize> {
+        let (u, v) = ((q.x - lo.x) / CELL, (q.y - lo.y) / CELL);
+        (u >= 0.0 && v >= 0.0 && (u as usize) < nu && (v as usize) < nv)
+            .then(|| v as usize * nu + u as usize)
+    };
+    let mut cells = vec![Cell::default(); nu * nv];
+    let cell_of: Vec<usize> = grid_points
+        .iter()
+        .map(|q| index(q).expect("the grid spans the face"))
+        .collect();
+    for &c in &cell_of {
+        cells[c].filled += 1;
+    }
+    let mut grid = FaceGrid {
+        nu,
+        nv,
+        cells,
+        cell_of,
+    };
+    // A face that fills nearly all of its rectangle has too little room for a notch: most
+    // faces stop here, before the costlier look around them.
+    let whole = grid.tight(
+        Range {
+            u0: 0,
+            u1: nu,
+            v0: 0,
+            v1: nv,
+        },
+        min_run(),
+    )?;
+    let filled = grid.count_filled(whole) as f64;
+    let room = whole.area() as f64 - filled;
+    if room < f64::from(params.notch_share) * filled || room * CELL * CELL < MIN_NOTCH_AREA {
+        return None;
+    }
+    // The rest of the rectangle is looked for around the face's image box: a rectangle turned
+    // in the image reaches past it, by at most half its size on each side.
+    let (w, h) = (frame.width, frame.height);
+    let (mut x0, mut x1, mut y0, mut y1) = (w, 0, h, 0);
+    for &i in pixels {
+        let (x, y) = (i % w, i / w);
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    let (mx, my) = ((x1 - x0) / 2, (y1 - y0) / 2);
+    let depth = f64::from(params.notch_depth);
+    for y in y0.saturating_sub(my)..(y1 + my + 1).min(h) {
+        for x in x0.saturating_sub(mx)..(x1 + mx + 1).min(w) {
+            let i = y * w + x;
+            if !frame.valid(i) || in_face(i) {
+                continue;
+            }
+            let p = frame.points[i].cast::<f64>();
+            let ray = p - eye;
+            let along = normal.dot(&ray);
+            if along.abs() < 1e-9 {
+                continue;
+            }
+            let hit = eye + ray * (normal.dot(&(centroid - eye)) / along);
+            let Some(c) = index(&to_grid(&hit)) else {
+                continue;
+            };
+            let height = normal.dot(&(p - centroid));
+            if height < -depth {
+                grid.cells[c].open += 1;
+            } else {
+                grid.cells[c].hidden += 1;
+            }
+        }
+    }
+    Some(grid)
+}
+
+/// Rows and columns with fewer filled cells than this are no part of a box's rectangle, and
+/// notches are at least this many cells across.
+fn min_run() -> usize {
+    (MIN_PART_SIDE / CELL).ceil() as usize / 2
+}
+
+/// The rectangles of the parts a face's grid is cut into; one part when nothing is cut.
+fn cut_face(grid: &FaceGrid, params: &SegmentParams) -> Vec<Range> {
+    let all = Range {
+        u0: 0,
+        u1: grid.nu,
+        v0: 0,
+        v1: grid.nv,
+    };
+    let mut todo = vec![(all, 0usize)];
+    let mut parts = Vec::new();
+    while let Some((part, depth)) = todo.pop() {
+        match (depth < MAX_CUTS)
+            .then(|| grid.best_cut(part, params))
+            .flatten()
+        {
+            Some((a, b)) => {
+                todo.push((a, depth + 1));
+                todo.push((b, depth + 1));
+            }
+            // A pixel goes to the part whose rectangle is nearest, not to the side of the cut
+            // its cell is on: cells along the seam hold some of each box.
+            None => parts.extend(grid.tight(part, min_run())),
+        }
+    }
+    parts
+}
+
+/// Cuts objects whose faces are the fronts of boxes standing flush into one object per box.
+/// `faces` gives each pixel's planar patch; coplanar patches of one object are judged together,
+/// as a face cut in two by goods in front is one face.
+pub(super) fn split_flush_faces(
+    labels: &mut [u32],
+    faces: &[u32],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    if params.notch_share <= 0.0 {
+        return;
+    }
+    let (w, h) = (frame.width, frame.height);
+    // Pixels of each patch within each object. Neighbours along a row mostly share their
+    // patch, so the last one found is tried first.
+    let mut lists: Vec<((u32, u32), Vec<usize>)> = Vec::new();
+    let mut index: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut last: Option<((u32, u32), usize)> = None;
+    for i in 0..labels.len() {
+        if labels[i] == NONE || faces[i] == NONE || !frame.valid(i) {
+            continue;
+        }
+        let key = (labels[i], faces[i]);
+        let k = match last {
+            Some((l, k)) if l == key => k,
+            _ => *index.entry(key).or_insert_with(|| {
+                lists.push((key, Vec::new()));
+                lists.len() - 1
+            }),
+        };
+        lists[k].1.push(i);
+        last = Some((key, k));
+    }
+    let patches: BTreeMap<(u32, u32), Vec<usize>> = lists.into_iter().collect();
+    let mut next_label = labels
+        .iter()
+        .filter(|&&l| l != NONE)
+        .max()
+        .map_or(0, |&l| l + 1);
+    let eye = frame.eye.cast::<f64>();
+    let cos_parallel = f64::from(params.occluded_angle).cos();
+    let objects: Vec<u32> = {
+        let mut o: Vec<u32> = patches.keys().map(|&(l, _)| l).collect();
+        o.dedup();
+        o
+    };
+    for object in objects {
+        // Group the object's patches by plane, largest first.
+        let mut mine: Vec<(u32, &Vec<usize>)> = patches
+            .range((object, 0)..=(object, u32::MAX))
+            .map(|(&(_, f), px)| (f, px))
+            .collect();
+        mine.sort_by_key(|(_, px)| std::cmp::Reverse(px.len()));
+        let mut groups: Vec<(Point3<f64>, Vector3<f64>, Vec<u32>)> = Vec::new();
+        for (face, px) in &mine {
+            if px.len() < MIN_PATCH_PIXELS {
+                continue;
+            }
+            let pts: Vec<Point3<f64>> = px.iter().map(|&i| frame.points[i].cast()).collect();
+            let (c, n, _) = fit_plane(&pts, &eye);
+            match groups.iter_mut().find(|(gc, gn, _)| {
+                gn.dot(&n) >= cos_parallel
+                    && gn.dot(&(c - gc)).abs() <= f64::from(params.occluded_distance)
+            }) {
+                Some(g) => g.2.push(*face),
+                None => groups.push((c, n, vec![*face])),
+            }
+        }
+        for (_, _, group) in groups {
+            let pixels: Vec<usize> = group
+                .iter()
+                .flat_map(|f| patches[&(object, *f)].iter().copied())
+                .collect();
+            let in_face = |i: usize| labels[i] == object && group.contains(&faces[i]);
+            let Some(grid) = face_grid(&pixels, frame, &in_face, params) else {
+                continue;
+            };
+            let parts = cut_face(&grid, params);
+            if parts.len() < 2 {
+                continue;
+            }
+            // The first part keeps the object's label; each of the group's pixels goes to the part
+            // whose rectangle is nearest its cell.
+            let part_labels: Vec<u32> = (0..parts.len())
+                .map(|k| {
+                    if k == 0 {
+                        object
+                    } else {
+                        next_label += 1;
+                        next_label - 1
+                    }
+                })
+                .collect();
+            for (&i, &c) in pixels.iter().zip(&grid.cell_of) {
+                let (u, v) = (c % grid.nu, c / grid.nu);
+                let k = (0..parts.len())
+                    .min_by_key(|&k| parts[k].distance(u, v))
+                    .expect("a cut face has parts");
+                labels[i] = part_labels[k];
+            }
+            reassign_other_faces(labels, faces, object, &part_labels, &group, w, h);
+            // One cut per object: its other groups were judged with the object whole.
+            break;
+        }
+    }
+}
+
+/// After a face of `object` was cut, gives each of its other patches to the part it borders
+/// most, passing on through patches that border no part directly.
+fn reassign_other_faces(
+    labels: &mut [u32],
+    faces: &[u32],
+    object: u32,
+    part_labels: &[u32],
+    cut_group: &[u32],
+    w: usize,
+    h: usize,
+) {
+    // Patches waiting for a part vote for none.
+    const WAITING: u32 = NONE - 1;
+    let mut others: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for i in 0..labels.len() {
+        if labels[i] == object && !cut_group.contains(&faces[i]) {
+            others.entry(faces[i]).or_default().push(i);
+            labels[i] = WAITING;
+        }
+    }
+    // The patch with the longest border to a part goes first, so that a face reaches its box
+    // through the edge band between them before a shorter border elsewhere claims it.
+    loop {
+        let mut best: Option<(usize, u32, usize)> = None;
+        for (face, px) in &others {
+            if labels[px[0]] != WAITING {
+                continue;
+            }
+            let mut votes = vec![0usize; part_labels.len()];
+            for &i in px {
+                for j in four_neighbours(i, w, h) {
+                    if let Some(k) = part_labels.iter().position(|&l| l == labels[j]) {
+                        votes[k] += usize::from(faces[j] != *face);
+                    }
+                }
+            }
+            let (k, &n) = votes
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, n)| **n)
+                .expect("a face is cut into parts");
+            if n > 0 && best.is_none_or(|(m, _, _)| n > m) {
+                best = Some((n, *face, k));
+            }
+        }
+        let Some((_, face, k)) = best else {
+            break;
+        };
+        for &i in &others[&face] {
+            labels[i] = part_labels[k];
+        }
+    }
+    // What borders no part stays with the object.
+    for l in labels.iter_mut().filter(|l| **l == WAITING) {
+        *l = object;
+    }
+}
