@@ -28,7 +28,7 @@ const MIN_PART_SIDE: f64 = 0.03;
 const MIN_NOTCH_AREA: f64 = 6e-4;
 /// Faces further from flat than this (RMS, metres) are not judged.
 const MAX_FACE_RMS: f64 = 0.003;
-/// How many times one face may be cut.
+/// How deep cuts go: a face is cut, and each of its parts may be cut once more.
 const MAX_CUTS: usize = 2;
 
 /// What a cell of a face's rectangle holds.
