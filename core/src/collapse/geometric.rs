@@ -20,7 +20,7 @@ use super::{
     CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, require_boxes,
     require_target,
 };
-use crate::scene::{ObjectId, OrientedBox, Scene, Shelf};
+use crate::scene::{ObjectId, OrientedBox, Scene, Shelf, convex_hull};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct GeometricPredictor {
@@ -307,37 +307,6 @@ fn shelf_contact(shelf: &Shelf, points: &[Point3<f64>], tol: f64) -> Option<Cont
         points: all,
         carries_weight,
     })
-}
-
-/// Convex hull in counter-clockwise order (Andrew's monotone chain); collinear points dropped.
-fn convex_hull(mut pts: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    pts.dedup_by(|a, b| (a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12);
-    if pts.len() < 3 {
-        return pts;
-    }
-    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
-        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
-    };
-    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(pts.len() * 2);
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for p in iter {
-            while hull.len() >= start + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*p);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 /// Whether a point lies inside (or within 0.1 mm of the edge of) a counter-clockwise convex hull.

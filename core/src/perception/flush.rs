@@ -11,9 +11,11 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use nalgebra::{Point3, Vector2, Vector3};
+use nalgebra::{Point2, Point3, Vector2, Vector3};
 
+use super::plane::least_squares;
 use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
+use crate::scene::convex_hull;
 
 /// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
 const CELL: f64 = 0.004;
@@ -206,57 +208,25 @@ impl FaceGrid {
     }
 }
 
-/// The plane through points by PCA: centroid, unit normal facing `eye`, RMS distance.
-fn fit_plane(points: &[Point3<f64>], eye: &Point3<f64>) -> (Point3<f64>, Vector3<f64>, f64) {
-    let n = points.len() as f64;
-    let centroid = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
-    let mut cov = nalgebra::Matrix3::zeros();
-    for p in points {
-        let d = p - centroid;
-        cov += d * d.transpose();
-    }
-    let eig = cov.symmetric_eigen();
-    let k = eig.eigenvalues.imin();
-    let mut normal = eig.eigenvectors.column(k).into_owned();
-    if normal.dot(&(eye - centroid)) < 0.0 {
-        normal = -normal;
-    }
-    (centroid, normal, (eig.eigenvalues[k].max(0.0) / n).sqrt())
+/// The least-squares plane of some pixels' points: their mean, the unit normal facing `eye`,
+/// and the RMS distance from it.
+fn facing_plane(
+    pixels: &[usize],
+    frame: &Organized,
+    eye: &Point3<f64>,
+) -> Option<(Point3<f64>, Vector3<f64>, f64)> {
+    let fit = least_squares(pixels.iter().map(|&i| frame.points[i]))?;
+    let normal = if fit.normal.dot(&(eye - fit.mean)) < 0.0 {
+        -fit.normal
+    } else {
+        fit.normal
+    };
+    Some((fit.mean, normal, fit.rms))
 }
 
-/// The convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
-fn convex_hull(points: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
-    let mut p: Vec<Vector2<f64>> = points.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    p.dedup();
-    if p.len() < 3 {
-        return p;
-    }
-    let cross = |o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>| (a - o).perp(&(b - o));
-    let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vector2<f64>>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for q in iter {
-            while hull.len() >= start + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*q);
-        }
-        hull.pop();
-    }
-    hull
-}
-
-/// The direction of the long side of the smallest rectangle around a convex polygon: one of
-/// its sides lies along an edge of the polygon.
-fn rectangle_axis(hull: &[Vector2<f64>]) -> Vector2<f64> {
+/// The direction of a side of the smallest rectangle around a convex polygon: one of its
+/// sides lies along an edge of the polygon.
+fn rectangle_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
     let mut best = (f64::INFINITY, Vector2::x());
     for i in 0..hull.len() {
         let edge = hull[(i + 1) % hull.len()] - hull[i];
@@ -269,7 +239,7 @@ fn rectangle_axis(hull: &[Vector2<f64>]) -> Vector2<f64> {
             Vector2::repeat(f64::NEG_INFINITY),
         );
         for p in hull {
-            let q = Vector2::new(p.dot(&u), p.dot(&v));
+            let q = Vector2::new(p.coords.dot(&u), p.coords.dot(&v));
             lo = lo.inf(&q);
             hi = hi.sup(&q);
         }
@@ -293,21 +263,21 @@ fn face_grid(
         return None;
     }
     let eye = frame.eye.cast::<f64>();
-    let points: Vec<Point3<f64>> = pixels.iter().map(|&i| frame.points[i].cast()).collect();
-    let (centroid, normal, rms) = fit_plane(&points, &eye);
+    let (centroid, normal, rms) = facing_plane(pixels, frame, &eye)?;
     if rms > MAX_FACE_RMS {
         return None;
     }
+    let points: Vec<Point3<f64>> = pixels.iter().map(|&i| frame.points[i].cast()).collect();
     let e1 = normal
         .cross(&Vector3::z())
         .try_normalize(1e-6)
         .unwrap_or_else(|| normal.cross(&Vector3::x()).normalize());
     let e2 = normal.cross(&e1);
-    let flat: Vec<Vector2<f64>> = points
+    let flat: Vec<Point2<f64>> = points
         .iter()
-        .map(|p| Vector2::new((p - centroid).dot(&e1), (p - centroid).dot(&e2)))
+        .map(|p| Point2::new((p - centroid).dot(&e1), (p - centroid).dot(&e2)))
         .collect();
-    let axis = rectangle_axis(&convex_hull(&flat));
+    let axis = rectangle_axis(&convex_hull(flat));
     let (u_dir, v_dir) = (e1 * axis.x + e2 * axis.y, e1 * -axis.y + e2 * axis.x);
     let to_grid =
         |p: &Point3<f64>| Vector2::new((p - centroid).dot(&u_dir), (p - centroid).dot(&v_dir));
@@ -483,8 +453,9 @@ pub(super) fn split_flush_faces(
             if px.len() < MIN_PATCH_PIXELS {
                 continue;
             }
-            let pts: Vec<Point3<f64>> = px.iter().map(|&i| frame.points[i].cast()).collect();
-            let (c, n, _) = fit_plane(&pts, &eye);
+            let Some((c, n, _)) = facing_plane(px, frame, &eye) else {
+                continue;
+            };
             match groups.iter_mut().find(|(gc, gn, _)| {
                 gn.dot(&n) >= cos_parallel
                     && gn.dot(&(c - gc)).abs() <= f64::from(params.occluded_distance)

@@ -404,9 +404,9 @@ pub(super) fn join_occluded(
     // Faces that touch are already judged by region growing: two coplanar faces sharing a
     // border belong to two flush boxes, not to one face. (Their objects may touch elsewhere:
     // a box's top borders both pieces of its front, and region growing leaves the second
-    // piece apart when its edge with the top fails a test.) Objects a few pixels apart along a row or
-    // column are neighbours: an occluder borders what it hides across the sensor's shadow at
-    // its edge.
+    // piece apart when its edge with the top fails a test.) Objects a few pixels apart along a
+    // row or column are neighbours: an occluder borders what it hides across the sensor's
+    // shadow at its edge.
     const NEIGHBOUR_REACH: usize = 3;
     let mut touching: HashSet<(u32, u32)> = HashSet::new();
     let mut neighbours: HashSet<(u32, u32)> = HashSet::new();

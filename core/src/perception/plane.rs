@@ -31,27 +31,44 @@ impl Plane {
 
     /// The least-squares plane through points (smallest principal axis of their scatter).
     pub fn fit(points: impl Iterator<Item = Point3<f32>> + Clone) -> Option<Self> {
-        let (sum, n) = points
-            .clone()
-            .fold((Vector3::<f64>::zeros(), 0usize), |(s, n), p| {
-                (s + p.coords.cast::<f64>(), n + 1)
-            });
-        if n < 3 {
-            return None;
-        }
-        let mean = sum / n as f64;
-        let scatter = points.fold(Matrix3::<f64>::zeros(), |m, p| {
-            let d = p.coords.cast::<f64>() - mean;
-            m + d * d.transpose()
-        });
-        let eig = SymmetricEigen::new(scatter);
-        let k = eig.eigenvalues.imin();
-        let normal = eig.eigenvectors.column(k).into_owned().normalize();
+        let fit = least_squares(points)?;
         Some(Plane {
-            normal: normal.cast::<f32>(),
-            offset: -normal.dot(&mean) as f32,
+            normal: fit.normal.cast::<f32>(),
+            offset: -fit.normal.dot(&fit.mean.coords) as f32,
         })
     }
+}
+
+/// A least-squares plane in double precision: where the points' mean lies, the unit normal
+/// (either way round) and the RMS distance of the points from the plane.
+pub(super) struct PlaneFit {
+    pub(super) mean: Point3<f64>,
+    pub(super) normal: Vector3<f64>,
+    pub(super) rms: f64,
+}
+
+/// The smallest principal axis of the points' scatter; None for fewer than three points.
+pub(super) fn least_squares(points: impl Iterator<Item = Point3<f32>> + Clone) -> Option<PlaneFit> {
+    let (sum, n) = points
+        .clone()
+        .fold((Vector3::<f64>::zeros(), 0usize), |(s, n), p| {
+            (s + p.coords.cast::<f64>(), n + 1)
+        });
+    if n < 3 {
+        return None;
+    }
+    let mean = sum / n as f64;
+    let scatter = points.fold(Matrix3::<f64>::zeros(), |m, p| {
+        let d = p.coords.cast::<f64>() - mean;
+        m + d * d.transpose()
+    });
+    let eig = SymmetricEigen::new(scatter);
+    let k = eig.eigenvalues.imin();
+    Some(PlaneFit {
+        mean: Point3::from(mean),
+        normal: eig.eigenvectors.column(k).into_owned().normalize(),
+        rms: (eig.eigenvalues[k].max(0.0) / n as f64).sqrt(),
+    })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

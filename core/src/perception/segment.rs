@@ -119,9 +119,9 @@ pub struct SegmentParams {
     /// ...and at most this share of their convex outline in the image shows anything but the
     /// two faces and surfaces nearer than their plane (docs/import.md gives the other tests).
     pub occluded_stray: f32,
-    /// A face that is the fronts of boxes standing flush is cut in two where the cut leaves
-    /// open at least this share of the face's area: rectangle the camera sees past the plane
-    /// in. 0 turns the test off (docs/import.md).
+    /// A face that is the fronts of boxes standing flush is cut in two when the cut explains
+    /// open space (rectangle in which the camera sees past the face's plane) of at least this
+    /// share of the face's area. 0 turns the test off (docs/import.md).
     pub notch_share: f32,
     /// What the camera sees counts as past a face's plane when it is this far behind it.
     pub notch_depth: f32,

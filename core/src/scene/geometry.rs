@@ -1,7 +1,7 @@
 //! Oriented boxes, the one Euler convention Cairn speaks in files, and the one place where Cairn's
 //! f64 geometry meets the f32 of parry and rapier (same nalgebra, other scalar).
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::shape::Cuboid;
 
 /// A rectangular object: centre and full size in metres, orientation in the world frame.
@@ -98,6 +98,37 @@ pub fn rotation_from_euler_xyz_degrees(angles: [f64; 3]) -> UnitQuaternion<f64> 
 pub fn euler_xyz_degrees(rotation: &UnitQuaternion<f64>) -> [f64; 3] {
     let (x, y, z) = rotation.euler_angles();
     [x.to_degrees(), y.to_degrees(), z.to_degrees()]
+}
+
+/// Convex hull in counter-clockwise order (Andrew's monotone chain); collinear points dropped.
+pub fn convex_hull(mut pts: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    pts.dedup_by(|a, b| (a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12);
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
+    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(pts.len() * 2);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for p in iter {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 #[cfg(test)]
