@@ -169,7 +169,7 @@ impl Default for SegmentParams {
             edge_alignment: 0.8,
             occluded_distance: 0.01,
             occluded_angle: 10f32.to_radians(),
-            occluded_stray: 0.03,
+            occluded_stray: 0.035,
             notch_share: 0.1,
             notch_depth: 0.01,
             cluster_tolerance: 0.009,
