@@ -141,16 +141,21 @@ pub struct BoxScore {
     pub found_class: ArrangementClass,
 }
 
-/// The true masks without the objects that show fewer than `min_pixels` pixels: an object
-/// hidden all but a sliver is not one the camera can be asked to find.
-pub fn visible_truth(masks: &LabelImage, min_pixels: usize) -> LabelImage {
+/// The true masks without the objects that show fewer than `min_pixels` pixels with a depth
+/// return: an object hidden all but a sliver is not one the camera can be asked to find. A
+/// pixel with no return shows nothing to segmentation, which keeps an object by the same
+/// count of the pixels it labels; counting the sensor's holes too would ask for objects whose
+/// every returned pixel is found and still falls short.
+pub fn visible_truth(masks: &LabelImage, depth: &DepthImage, min_pixels: usize) -> LabelImage {
     let mut area: HashMap<ObjectId, usize> = HashMap::new();
-    for &t in masks.as_raw() {
-        *area.entry(t).or_default() += 1;
+    for (&t, &d) in masks.as_raw().iter().zip(depth.as_raw()) {
+        if d > 0.0 {
+            *area.entry(t).or_default() += 1;
+        }
     }
     let mut visible = masks.clone();
     for px in visible.pixels_mut() {
-        if area[&px.0[0]] < min_pixels {
+        if area.get(&px.0[0]).copied().unwrap_or(0) < min_pixels {
             px.0[0] = 0;
         }
     }
@@ -170,7 +175,8 @@ pub fn as_imported(depth: &DepthImage) -> DepthImage {
 }
 
 /// Segments a scene's depth image as an import would and scores it against the scene's own
-/// masks and boxes, counting the objects that show at least `params.min_object` pixels.
+/// masks and boxes, counting the objects that show at least `params.min_object` pixels with a
+/// depth return.
 pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
     let depth = as_imported(&scene.depth);
     let seg = segment(
@@ -180,7 +186,7 @@ pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
         &scene.shelf,
         params,
     );
-    let truth = visible_truth(&scene.masks, params.min_object);
+    let truth = visible_truth(&scene.masks, &depth, params.min_object);
     let masks = match_masks(&truth, &seg.masks);
     let boxes = masks
         .matches
@@ -227,6 +233,26 @@ mod tests {
         assert!((scores.matches[0].iou - 5.0 / 6.0).abs() < 1e-12);
         assert_eq!(scores.matches[1].predicted, None);
         assert!((scores.mean_iou() - 5.0 / 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_object_counts_by_the_pixels_the_camera_returns_depth_for() {
+        // Object 1 shows 6 pixels, 3 of them sensor holes; object 2 shows 4 with depth.
+        let mut masks = LabelImage::new(10, 1);
+        let mut depth = DepthImage::from_pixel(10, 1, Luma([0.5]));
+        for x in 0..6 {
+            masks.put_pixel(x, 0, Luma([1]));
+        }
+        for x in 0..3 {
+            depth.put_pixel(x, 0, Luma([0.0]));
+        }
+        for x in 6..10 {
+            masks.put_pixel(x, 0, Luma([2]));
+        }
+        let visible = visible_truth(&masks, &depth, 4);
+        let ids: Vec<ObjectId> = visible.as_raw().to_vec();
+        assert_eq!(ids, vec![0, 0, 0, 0, 0, 0, 2, 2, 2, 2]);
+        assert_eq!(visible_truth(&masks, &depth, 3).get_pixel(0, 0).0[0], 1);
     }
 
     #[test]
