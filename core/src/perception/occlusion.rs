@@ -7,8 +7,8 @@
 //! flush side by side behind one box pass the same test only when they are also of one height
 //! and the box hides where they meet, which depth alone cannot tell apart. Two faces of one box
 //! whose shared edge is hidden join the same way: square to each other, each behind the other's
-//! plane, reaching along one stretch of the line where their planes cross, with the hull judged
-//! against the surface the two planes make.
+//! plane, reaching along one stretch of the line where their planes cross (or, with colour, of
+//! one colour), with the hull judged against the surface the two planes make.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -551,7 +551,11 @@ pub(super) fn join_occluded(
                 let stray = tally.stray as f64 / hull;
                 let beyond = tally.beyond_crease as f64 / tally.own.max(1) as f64;
                 // Two faces of a box share the edge along their crease: what shows of each
-                // covers much of one stretch of it.
+                // covers much of one stretch of it, unless something in front hides all of
+                // it. Then one colour on both (known colours, alike as tested above) is the
+                // evidence that they are one box's.
+                let one_colour = colours[pieces[a].faces[0] as usize].is_some()
+                    && colours[pieces[b].faces[0] as usize].is_some();
                 let overlap = match tally.along_crease {
                     [Some(x), Some(y)] => {
                         (x.1.min(y.1) - x.0.max(y.0)).max(0.0)
@@ -568,7 +572,7 @@ pub(super) fn join_occluded(
                 });
                 if stray <= f64::from(params.occluded_stray)
                     && beyond <= f64::from(params.occluded_stray)
-                    && overlap >= MIN_CREASE_OVERLAP
+                    && (one_colour || overlap >= MIN_CREASE_OVERLAP)
                     && tally.separated
                     && occluder_borders_both
                     && best.is_none_or(|b| stray < b.0)

@@ -1605,6 +1605,51 @@ mod tests {
     }
 
     #[test]
+    fn colour_joins_a_top_and_front_whose_whole_edge_a_leaning_bar_hides() {
+        // A low box behind a bar leaning across it: its top shows at one end, its front at the
+        // other, and the bar hides all of the edge between them. Depth alone cannot tell them
+        // from two boxes' faces; one colour on both says they are one box's.
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let upright = rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]);
+        let boxes = [
+            (
+                1,
+                OrientedBox::new(
+                    Point3::new(0.165, 0.20, 0.015),
+                    Vector3::new(0.18, 0.14, 0.03),
+                    upright,
+                ),
+            ),
+            (
+                2,
+                OrientedBox::new(
+                    Point3::new(0.165, 0.07, 0.045),
+                    Vector3::new(0.26, 0.02, 0.04),
+                    rotation_from_euler_xyz_degrees([0.0, -10.5, 0.0]),
+                ),
+            ),
+        ];
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let count = |colour_jump: f32| {
+            let params = SegmentParams {
+                colour_jump,
+                ..SegmentParams::default()
+            };
+            let seg = segment(&view.depth, Some(&view.rgb), &camera, &shelf, &params);
+            super::super::evaluate::match_masks(&view.masks, &seg.masks)
+        };
+        let with_colour = count(0.04);
+        assert_eq!(with_colour.predicted, 2, "{with_colour:?}");
+        assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
+        let depth_only = count(0.0);
+        assert_eq!(
+            depth_only.predicted, 3,
+            "the case the test is about: {depth_only:?}"
+        );
+    }
+
+    #[test]
     fn colour_keeps_a_thin_panel_beside_a_box_apart() {
         // A panel 4 mm thick stands flush beside a box: its front is a strip a few pixels
         // wide, which depth takes for the box's rim.
