@@ -1566,8 +1566,6 @@ mod tests {
         super::super::evaluate::MaskScores,
         super::super::evaluate::MaskScores,
     ) {
-        let shelf = Shelf::default();
-        let camera = Camera::default_for(&shelf, 640, 480);
         let boxes: Vec<(ObjectId, OrientedBox)> = boxes
             .iter()
             .map(|&(id, c, s)| {
@@ -1578,7 +1576,19 @@ mod tests {
                 )
             })
             .collect();
-        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        counted_with_and_without_colour_of(&boxes)
+    }
+
+    /// The same for boxes turned any way.
+    fn counted_with_and_without_colour_of(
+        boxes: &[(ObjectId, OrientedBox)],
+    ) -> (
+        super::super::evaluate::MaskScores,
+        super::super::evaluate::MaskScores,
+    ) {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let view = render_noisy(&camera, &shelf, boxes, Some(&NoiseModel::kinect(3)));
         let count = |colour_jump: f32| {
             let params = SegmentParams {
                 colour_jump,
@@ -1609,8 +1619,6 @@ mod tests {
         // A low box behind a bar leaning across it: its top shows at one end, its front at the
         // other, and the bar hides all of the edge between them. Depth alone cannot tell them
         // from two boxes' faces; one colour on both says they are one box's.
-        let shelf = Shelf::default();
-        let camera = Camera::default_for(&shelf, 640, 480);
         let upright = rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]);
         let boxes = [
             (
@@ -1630,19 +1638,9 @@ mod tests {
                 ),
             ),
         ];
-        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
-        let count = |colour_jump: f32| {
-            let params = SegmentParams {
-                colour_jump,
-                ..SegmentParams::default()
-            };
-            let seg = segment(&view.depth, Some(&view.rgb), &camera, &shelf, &params);
-            super::super::evaluate::match_masks(&view.masks, &seg.masks)
-        };
-        let with_colour = count(0.04);
+        let (with_colour, depth_only) = counted_with_and_without_colour_of(&boxes);
         assert_eq!(with_colour.predicted, 2, "{with_colour:?}");
         assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
-        let depth_only = count(0.0);
         assert_eq!(
             depth_only.predicted, 3,
             "the case the test is about: {depth_only:?}"
