@@ -23,8 +23,13 @@ struct Piece {
     object: u32,
     /// The faces it is made of.
     faces: Vec<u32>,
-    /// Points with a return, their sum and the sum of their outer products, for the plane fit.
+    /// Pixels with a return.
     count: usize,
+    /// The points the plane is fitted to, their sum and the sum of their outer products: those
+    /// whose normal agrees with the face's. Region growing gives a face the thin strips beside
+    /// it (a top seen edge-on, the rounded edge), and their points would tilt the plane of a
+    /// narrow piece off the face it is.
+    fit_count: usize,
     sum: Vector3<f64>,
     sum_squares: Matrix3<f64>,
     /// Leftmost and rightmost pixel per row (`None` where the piece has none), enough for the
@@ -38,23 +43,29 @@ impl Piece {
             object,
             faces: vec![face],
             count: 0,
+            fit_count: 0,
             sum: Vector3::zeros(),
             sum_squares: Matrix3::zeros(),
             rows: vec![None; height],
         }
     }
 
-    fn add(&mut self, x: u32, y: usize, point: Option<&Point3<f32>>) {
+    /// Adds a pixel: `point` when it has a return, and whether that point lies on the face
+    /// (its normal agrees with the face's) and so counts for the plane.
+    fn add(&mut self, x: u32, y: usize, point: Option<(&Point3<f32>, bool)>) {
         let row = &mut self.rows[y];
         *row = Some(match *row {
             None => (x, x),
             Some((lo, hi)) => (lo.min(x), hi.max(x)),
         });
-        if let Some(p) = point {
-            let v = p.coords.cast::<f64>();
+        if let Some((p, on_face)) = point {
             self.count += 1;
-            self.sum += v;
-            self.sum_squares += v * v.transpose();
+            if on_face {
+                let v = p.coords.cast::<f64>();
+                self.fit_count += 1;
+                self.sum += v;
+                self.sum_squares += v * v.transpose();
+            }
         }
     }
 
@@ -72,6 +83,7 @@ impl Piece {
             object: self.object,
             faces: [self.faces.as_slice(), other.faces.as_slice()].concat(),
             count: self.count + other.count,
+            fit_count: self.fit_count + other.fit_count,
             sum: self.sum + other.sum,
             sum_squares: self.sum_squares + other.sum_squares,
             rows,
@@ -81,10 +93,10 @@ impl Piece {
     /// The least-squares plane (centroid, unit normal facing `eye`) and the RMS distance of
     /// the points from it.
     fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
-        if self.count < 3 {
+        if self.fit_count < 3 {
             return None;
         }
-        let n = self.count as f64;
+        let n = self.fit_count as f64;
         let centroid = self.sum / n;
         let covariance = self.sum_squares / n - centroid * centroid.transpose();
         let eigen = SymmetricEigen::new(covariance);
@@ -386,6 +398,14 @@ pub(super) fn join_occluded(
         return;
     }
     let (w, h) = (frame.width, frame.height);
+    // Each face's mean normal, which its own points share within region growing's smoothness.
+    let mut face_normals: HashMap<u32, Vector3<f32>> = HashMap::new();
+    for (&face, normal) in faces.iter().zip(&frame.normals) {
+        if face != NONE {
+            *face_normals.entry(face).or_insert_with(Vector3::zeros) += normal;
+        }
+    }
+    let cos_smooth = params.smoothness.cos();
     // One piece per face, knowing its object.
     let mut by_face: BTreeMap<u32, Piece> = BTreeMap::new();
     for (i, (&object, &face)) in labels.iter().zip(faces).enumerate() {
@@ -395,10 +415,14 @@ pub(super) fn join_occluded(
         let piece = by_face
             .entry(face)
             .or_insert_with(|| Piece::new(h, object, face));
+        let on_face = face_normals
+            .get(&face)
+            .and_then(|sum| sum.try_normalize(f32::EPSILON))
+            .is_some_and(|mean| frame.normals[i].dot(&mean) >= cos_smooth);
         piece.add(
             (i % w) as u32,
             i / w,
-            frame.valid(i).then(|| &frame.points[i]),
+            frame.valid(i).then(|| (&frame.points[i], on_face)),
         );
     }
     // Faces that touch are already judged by region growing: two coplanar faces sharing a

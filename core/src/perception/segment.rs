@@ -281,7 +281,7 @@ pub(super) struct Organized {
     /// World point per pixel; NaN where there is no return.
     pub(super) points: Vec<Point3<f32>>,
     /// Unit normal facing the camera; zero where unknown.
-    normals: Vec<Vector3<f32>>,
+    pub(super) normals: Vec<Vector3<f32>>,
     /// Metres per pixel at each pixel's depth.
     footprint: Vec<f32>,
     /// The camera's position, world frame.
@@ -1612,6 +1612,25 @@ mod tests {
         assert_eq!(with_colour.predicted, 3, "{with_colour:?}");
         assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
         assert_eq!(depth_only.predicted, 2, "the case the test is about");
+    }
+
+    #[test]
+    fn a_narrow_piece_of_a_face_keeps_its_plane_beside_the_top_strip_it_took_in() {
+        // A long low box lying on a cube, its front cut by a cube in front of it (which stands
+        // on a flat box): left of that cube only a narrow strip of the front shows, and region
+        // growing gives it the sliver of top above it. Fitted with those points, the strip's
+        // plane turns sideways and the two pieces of the front never meet as one plane.
+        let (with_colour, depth_only) = counted_with_and_without_colour(&[
+            (1, [0.0792, 0.0795, 0.0223], [0.15, 0.10, 0.045]),
+            (2, [0.1467, 0.1750, 0.0348], [0.07, 0.07, 0.07]),
+            (3, [0.1616, 0.1631, 0.0896], [0.18, 0.12, 0.04]),
+            (4, [0.1368, 0.0582, 0.0797], [0.07, 0.07, 0.07]),
+        ]);
+        for scores in [with_colour, depth_only] {
+            assert_eq!(scores.predicted, 4, "{scores:?}");
+            let long_box = scores.matches.iter().find(|m| m.truth == 3);
+            assert!(long_box.is_some_and(|m| m.iou > 0.75), "{scores:?}");
+        }
     }
 
     #[test]
