@@ -508,9 +508,15 @@ pub(super) fn join_occluded(
                     continue;
                 };
                 let gb = root(&group, pieces[b].object);
-                let coplanar = na.dot(&nb) >= cos_angle
-                    && na.dot(&(cb - ca)).abs() <= distance
-                    && nb.dot(&(ca - cb)).abs() <= distance;
+                // The larger piece's plane is the surer one: a small piece's normal, a few
+                // degrees off, puts the far centroid centimetres from its plane.
+                let (wide, narrow) = if pieces[a].fit_count >= pieces[b].fit_count {
+                    ((ca, na), cb)
+                } else {
+                    ((cb, nb), ca)
+                };
+                let coplanar =
+                    na.dot(&nb) >= cos_angle && wide.1.dot(&(narrow - wide.0)).abs() <= distance;
                 // Two faces of one box whose shared edge is hidden: square to each other, each
                 // behind the other's plane.
                 let square = na.dot(&nb).abs() <= square_tolerance

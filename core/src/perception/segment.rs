@@ -1634,6 +1634,38 @@ mod tests {
     }
 
     #[test]
+    fn a_small_far_piece_of_a_face_joins_in_the_plane_of_the_large_one() {
+        // A cereal box standing on its long edge, turned 33 degrees, with a cracker box standing
+        // on end in front of it: most of its front shows on one side, a few hundred pixels on
+        // the other, 15 cm away. The small piece's own plane is a few degrees off, enough to
+        // put the far centroid beyond `occluded_distance` of it; the large piece's plane holds
+        // both.
+        let boxes = [
+            (
+                1,
+                OrientedBox::new(
+                    Point3::new(0.2426, 0.1344, 0.0599),
+                    Vector3::new(0.18, 0.12, 0.04),
+                    rotation_from_euler_xyz_degrees([89.99, 0.0, -33.15]),
+                ),
+            ),
+            (
+                2,
+                OrientedBox::new(
+                    Point3::new(0.2131, 0.0700, 0.0750),
+                    Vector3::new(0.15, 0.10, 0.045),
+                    rotation_from_euler_xyz_degrees([-174.66, -89.72, 30.35]),
+                ),
+            ),
+        ];
+        let (with_colour, depth_only) = counted_with_and_without_colour_of(&boxes);
+        for scores in [with_colour, depth_only] {
+            assert_eq!(scores.predicted, 2, "{scores:?}");
+            assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        }
+    }
+
+    #[test]
     fn colour_joins_a_top_and_front_whose_whole_edge_a_leaning_bar_hides() {
         // A low box behind a bar leaning across it: its top shows at one end, its front at the
         // other, and the bar hides all of the edge between them. Depth alone cannot tell them
