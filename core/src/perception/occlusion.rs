@@ -23,12 +23,15 @@ struct Piece {
     object: u32,
     /// The faces it is made of.
     faces: Vec<u32>,
-    /// Pixels with a return.
+    /// Pixels with a return, and the sum of their points: where the face is.
     count: usize,
-    /// The points the plane is fitted to, their sum and the sum of their outer products: those
-    /// whose normal agrees with the face's. Region growing gives a face the thin strips beside
-    /// it (a top seen edge-on, the rounded edge), and their points would tilt the plane of a
-    /// narrow piece off the face it is.
+    point_sum: Vector3<f64>,
+    /// The points the plane's direction is fitted to, their sum and the sum of their outer
+    /// products: those whose normal agrees with the face's. Region growing gives a face the
+    /// thin strips beside it (a top seen edge-on, the rounded edge), and their points would
+    /// tilt the plane of a narrow piece off the face it is. They still say where the face
+    /// lies: on a small face seen at a grazing angle, whose normals are noisy, the points that
+    /// agree may bunch at one end.
     fit_count: usize,
     sum: Vector3<f64>,
     sum_squares: Matrix3<f64>,
@@ -43,6 +46,7 @@ impl Piece {
             object,
             faces: vec![face],
             count: 0,
+            point_sum: Vector3::zeros(),
             fit_count: 0,
             sum: Vector3::zeros(),
             sum_squares: Matrix3::zeros(),
@@ -59,9 +63,10 @@ impl Piece {
             Some((lo, hi)) => (lo.min(x), hi.max(x)),
         });
         if let Some((p, on_face)) = point {
+            let v = p.coords.cast::<f64>();
             self.count += 1;
+            self.point_sum += v;
             if on_face {
-                let v = p.coords.cast::<f64>();
                 self.fit_count += 1;
                 self.sum += v;
                 self.sum_squares += v * v.transpose();
@@ -83,6 +88,7 @@ impl Piece {
             object: self.object,
             faces: [self.faces.as_slice(), other.faces.as_slice()].concat(),
             count: self.count + other.count,
+            point_sum: self.point_sum + other.point_sum,
             fit_count: self.fit_count + other.fit_count,
             sum: self.sum + other.sum,
             sum_squares: self.sum_squares + other.sum_squares,
@@ -90,15 +96,16 @@ impl Piece {
         }
     }
 
-    /// The least-squares plane (centroid, unit normal facing `eye`) and the RMS distance of
-    /// the points from it.
+    /// The plane (the centroid of all points, the unit normal of the least-squares fit to the
+    /// points on the face, facing `eye`) and the RMS distance of those points from their fit.
     fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
         if self.fit_count < 3 {
             return None;
         }
         let n = self.fit_count as f64;
-        let centroid = self.sum / n;
-        let covariance = self.sum_squares / n - centroid * centroid.transpose();
+        let fit_centroid = self.sum / n;
+        let covariance = self.sum_squares / n - fit_centroid * fit_centroid.transpose();
+        let centroid = self.point_sum / self.count as f64;
         let eigen = SymmetricEigen::new(covariance);
         let k = eigen.eigenvalues.imin();
         let mut normal: Vector3<f64> = eigen.eigenvectors.column(k).into_owned();
