@@ -405,13 +405,22 @@ pub(super) fn join_occluded(
         return;
     }
     let (w, h) = (frame.width, frame.height);
+    let face_count = faces
+        .iter()
+        .filter(|&&f| f != NONE)
+        .max()
+        .map_or(0, |&f| f as usize + 1);
     // Each face's mean normal, which its own points share within region growing's smoothness.
-    let mut face_normals: HashMap<u32, Vector3<f32>> = HashMap::new();
+    let mut normal_sums = vec![Vector3::<f32>::zeros(); face_count];
     for (&face, normal) in faces.iter().zip(&frame.normals) {
         if face != NONE {
-            *face_normals.entry(face).or_insert_with(Vector3::zeros) += normal;
+            normal_sums[face as usize] += normal;
         }
     }
+    let face_normals: Vec<Option<Vector3<f32>>> = normal_sums
+        .iter()
+        .map(|sum| sum.try_normalize(f32::EPSILON))
+        .collect();
     let cos_smooth = params.smoothness.cos();
     // One piece per face, knowing its object.
     let mut by_face: BTreeMap<u32, Piece> = BTreeMap::new();
@@ -422,9 +431,7 @@ pub(super) fn join_occluded(
         let piece = by_face
             .entry(face)
             .or_insert_with(|| Piece::new(h, object, face));
-        let on_face = face_normals
-            .get(&face)
-            .and_then(|sum| sum.try_normalize(f32::EPSILON))
+        let on_face = face_normals[face as usize]
             .is_some_and(|mean| frame.normals[i].dot(&mean) >= cos_smooth);
         piece.add(
             (i % w) as u32,
@@ -474,11 +481,6 @@ pub(super) fn join_occluded(
     let eye = frame.eye;
     // With colour, the two pieces must show one colour: boxes of one height flush behind one
     // box, which depth cannot tell from one face cut in two, mostly differ in it.
-    let face_count = faces
-        .iter()
-        .filter(|&&f| f != NONE)
-        .max()
-        .map_or(0, |&f| f as usize + 1);
     let colours = frame.region_colours(faces, face_count);
     let mut pieces: Vec<Piece> = by_face
         .into_values()
@@ -517,13 +519,17 @@ pub(super) fn join_occluded(
                 let gb = root(&group, pieces[b].object);
                 // The larger piece's plane is the surer one: a small piece's normal, a few
                 // degrees off, puts the far centroid centimetres from its plane.
-                let (wide, narrow) = if pieces[a].fit_count >= pieces[b].fit_count {
-                    ((ca, na), cb)
-                } else {
-                    ((cb, nb), ca)
-                };
-                let coplanar =
-                    na.dot(&nb) >= cos_angle && wide.1.dot(&(narrow - wide.0)).abs() <= distance;
+                let ((larger_centroid, larger_normal), smaller_centroid) =
+                    if pieces[a].fit_count >= pieces[b].fit_count {
+                        ((ca, na), cb)
+                    } else {
+                        ((cb, nb), ca)
+                    };
+                let coplanar = na.dot(&nb) >= cos_angle
+                    && larger_normal
+                        .dot(&(smaller_centroid - larger_centroid))
+                        .abs()
+                        <= distance;
                 // Two faces of one box whose shared edge is hidden: square to each other, each
                 // behind the other's plane.
                 let square = na.dot(&nb).abs() <= square_tolerance
