@@ -201,6 +201,10 @@ def main() -> None:
             "epochs": state["epoch"],
             "best_epoch": best["epoch"],
             "early_stopping_patience": train_args["patience"],
+            "augmentation": {
+                "mirror": "left-right, half the samples",
+                "shift_px": train_args.get("shift", 0),
+            },
             "history": state["history"],
             "note": args.note,
             "torch": torch.__version__,
@@ -220,7 +224,8 @@ def main() -> None:
             f"--batch {train_args['batch']} --lr {train_args['lr']} --seed {train_args['seed']}"
             f" --patience {train_args['patience']} --epochs {train_args['epochs']}"
             f" --schedule {schedule}"
-            f" --lr-factor {train_args.get('lr_factor', 0.3)}",
+            f" --lr-factor {train_args.get('lr_factor', 0.3)}"
+            f" --shift {train_args.get('shift', 0)}",
             f"python training/export.py --data {data_name} --work run --out {args.out}",
         ],
     }

@@ -29,9 +29,23 @@ from collapse_model import CollapseNet, focal_loss, parameters  # noqa: E402
 log = logging.getLogger("train")
 
 
-def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | None, device):
+def shifted(images: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """`images` (N, S, S) moved down by dy and right by dx pixels, zero where nothing moved in
+    (no return in depth, nothing in a mask)."""
+    out = np.zeros_like(images)
+    s = images.shape[1]
+    out[:, max(dy, 0):s + min(dy, 0), max(dx, 0):s + min(dx, 0)] = \
+        images[:, max(-dy, 0):s + min(-dy, 0), max(-dx, 0):s + min(-dx, 0)]
+    return out
+
+
+def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | None, device,
+          shift: tuple[int, int] = (0, 0)):
     """Tensors (N, 1, S, S) for depth, target and label; `flip` mirrors chosen samples left to
-    right, which keeps gravity where it is and so keeps every label valid."""
+    right, which keeps gravity where it is and so keeps every label valid. `shift` moves the
+    whole batch by (dy, dx) pixels: the shelf's crop frames a cell's scenes the same way every
+    time, and without it the network learns where in that frame things stand rather than what
+    stands on what."""
     d = depth[split.scene_of[idx]]
     t = split.target[idx].astype(np.float32)
     y = split.label[idx].astype(np.float32)
@@ -40,6 +54,8 @@ def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | N
         d[flip] = d[flip][:, :, ::-1]
         t[flip] = t[flip][:, :, ::-1]
         y[flip] = y[flip][:, :, ::-1]
+    if shift != (0, 0):
+        d, t, y = (shifted(a, *shift) for a in (d, t, y))
     as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).unsqueeze(1).to(device)  # noqa: E731
     return as_t(d), as_t(t), as_t(y)
 
@@ -99,6 +115,8 @@ def main() -> None:
                         "better validation loss")
     p.add_argument("--lr-factor", type=float, default=0.3,
                    help="the plateau schedule's multiplier")
+    p.add_argument("--shift", type=int, default=0,
+                   help="move each batch by up to this many pixels each way (0: off)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--device", default="cpu", help="cpu, or cuda when there is a GPU")
@@ -170,13 +188,15 @@ def main() -> None:
         rng = np.random.default_rng(args.seed * 1000 + epoch)
         order = rng.permutation(len(train))
         flips = rng.random(len(train)) < 0.5
+        shifts = rng.integers(-args.shift, args.shift + 1, size=(batches, 2))
         net.train()
         lr_at_start = opt.param_groups[0]["lr"]
         loss_sum, seen = 0.0, 0
         epoch_start = tick = time.time()
         for b in range(batches):
             idx = order[b * args.batch:(b + 1) * args.batch]
-            d, t, y = batch(train, train_depth, idx, flips[idx], device)
+            d, t, y = batch(train, train_depth, idx, flips[idx], device,
+                            (int(shifts[b, 0]), int(shifts[b, 1])))
             opt.zero_grad(set_to_none=True)
             loss = focal_loss(net(d, t), y)
             loss.backward()
