@@ -44,8 +44,8 @@ def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | N
     """Tensors (N, 1, S, S) for depth, target and label; `flip` mirrors chosen samples left to
     right, which keeps gravity where it is and so keeps every label valid. `shift` moves the
     whole batch by (dy, dx) pixels: the shelf's crop frames a cell's scenes the same way every
-    time, and without it the network learns where in that frame things stand rather than what
-    stands on what."""
+    time, and without it the network can learn where in that frame things stand rather than
+    what stands on what."""
     d = depth[split.scene_of[idx]]
     t = split.target[idx].astype(np.float32)
     y = split.label[idx].astype(np.float32)
