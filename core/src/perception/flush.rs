@@ -7,7 +7,9 @@
 //! in front also leaves part of its rectangle empty, but there the camera sees something nearer
 //! than the plane. This step cuts a face in two where the cut explains open space, in the
 //! spirit of paper 003's bounding-box decomposition (eqs. 1-2), done in the face's plane and
-//! with hiding told apart from absence.
+//! with hiding told apart from absence. A face is also cut where it is two fronts a few
+//! millimetres out of line: the sensor's noise lets region growing across such a step, but each
+//! front is flat on its own.
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -28,8 +30,15 @@ const MIN_PATCH_PIXELS: usize = 100;
 const MIN_PART_SIDE: f64 = 0.03;
 /// The open area a cut must explain, square metres.
 const MIN_NOTCH_AREA: f64 = 6e-4;
-/// Faces further from flat than this (RMS, metres) are not judged.
+/// Faces further from flat than this (RMS, metres) are not judged for notches.
 const MAX_FACE_RMS: f64 = 0.003;
+/// Faces further from flat than this are not judged at all: two fronts a step apart are
+/// less flat than one, but a face bent further is no pair of planes.
+const MAX_STEP_FACE_RMS: f64 = 0.008;
+/// A step cut must take away at least this share of the squared distances from one plane.
+const MIN_STEP_GAIN: f64 = 0.3;
+/// Width in cells of the strips either side of a step cut whose heights must differ.
+const STEP_STRIP: usize = 3;
 /// How deep cuts go: a face is cut, and each of its parts may be cut once more.
 const MAX_CUTS: usize = 2;
 
@@ -42,6 +51,9 @@ struct Cell {
     open: u32,
     /// Pixels whose line of sight ends in front of the plane here, or on it off the face.
     hidden: u32,
+    /// Sum of the face's pixels' heights above its plane, and of their squares.
+    height: f64,
+    height_squared: f64,
 }
 
 impl Cell {
@@ -55,6 +67,9 @@ struct FaceGrid {
     nu: usize,
     nv: usize,
     cells: Vec<Cell>,
+    /// Whether the open and hidden counts were taken: a face flat enough with room for a
+    /// notch in its rectangle.
+    notches_judged: bool,
     /// The cell of each of the face's pixels, in the order they were given.
     cell_of: Vec<usize>,
 }
@@ -80,9 +95,148 @@ impl Range {
     }
 }
 
+/// Least-squares sums of cell heights over cell positions, for the plane `h = a + b u + c v`
+/// (u, v in cells) through part of a face.
+#[derive(Debug, Clone, Copy, Default)]
+struct HeightSums {
+    normal: nalgebra::Matrix3<f64>,
+    moment: Vector3<f64>,
+    squares: f64,
+    pixels: f64,
+}
+
+impl HeightSums {
+    fn add(&mut self, other: &HeightSums) {
+        self.normal += other.normal;
+        self.moment += other.moment;
+        self.squares += other.squares;
+        self.pixels += other.pixels;
+    }
+
+    /// The plane's coefficients and the sum of squared heights left over it.
+    fn fit(&self) -> Option<(Vector3<f64>, f64)> {
+        let coefficients = self.normal.lu().solve(&self.moment)?;
+        Some((
+            coefficients,
+            (self.squares - coefficients.dot(&self.moment)).max(0.0),
+        ))
+    }
+}
+
 impl FaceGrid {
     fn cell(&self, u: usize, v: usize) -> &Cell {
         &self.cells[v * self.nu + u]
+    }
+
+    fn height_sums(&self, range: Range) -> HeightSums {
+        let mut sums = HeightSums::default();
+        for v in range.v0..range.v1 {
+            for u in range.u0..range.u1 {
+                let cell = self.cell(u, v);
+                if cell.filled == 0 {
+                    continue;
+                }
+                let n = f64::from(cell.filled);
+                let x = Vector3::new(1.0, u as f64 + 0.5, v as f64 + 0.5);
+                sums.normal += n * x * x.transpose();
+                sums.moment += x * cell.height;
+                sums.squares += cell.height_squared;
+                sums.pixels += n;
+            }
+        }
+        sums
+    }
+
+    /// How far apart two parts that a cut splits `whole` into lie along their seam, and the
+    /// share of the one plane's squared distances that a plane through each part takes away:
+    /// two fronts standing a few millimetres apart are one face to region growing, yet each is
+    /// flat on its own. The gap is the lesser of the two planes' distance along the seam and
+    /// the step in height between the strips just either side of it: a face whose edge band
+    /// bends away tilts the plane of the part that holds it, but shows no step where the cut
+    /// is. None when either part has too few cells for a plane, is not flat on its own, or
+    /// does not touch the other along the seam.
+    fn step(&self, a: Range, b: Range, seam: Range, across_u: bool) -> Option<(f64, f64)> {
+        let (sa, sb) = (self.height_sums(a), self.height_sums(b));
+        let mut both = sa;
+        both.add(&sb);
+        let ((ca, ea), (cb, eb), (c, e)) = (sa.fit()?, sb.fit()?, both.fit()?);
+        // Each front is flat on its own; a part that is not is a face and a piece of another
+        // that region growing took across their rim, not a second front.
+        let flat = |sse: f64, s: &HeightSums| sse <= MAX_FACE_RMS * MAX_FACE_RMS * s.pixels;
+        if e <= 0.0 || !flat(ea, &sa) || !flat(eb, &sb) {
+            return None;
+        }
+        let position = |u: usize, v: usize| Vector3::new(1.0, u as f64 + 0.5, v as f64 + 0.5);
+        // Planes apart along the seam, and residual heights over the one plane in the strips.
+        let (mut apart, mut seam_pixels) = (0.0, 0.0);
+        let mut strips = [(0.0, 0.0); 2];
+        let strip = |r: &Range, near_start: bool| -> Range {
+            match (across_u, near_start) {
+                (true, true) => Range {
+                    u1: (r.u0 + STEP_STRIP).min(r.u1),
+                    ..*r
+                },
+                (true, false) => Range {
+                    u0: r.u1.saturating_sub(STEP_STRIP).max(r.u0),
+                    ..*r
+                },
+                (false, true) => Range {
+                    v1: (r.v0 + STEP_STRIP).min(r.v1),
+                    ..*r
+                },
+                (false, false) => Range {
+                    v0: r.v1.saturating_sub(STEP_STRIP).max(r.v0),
+                    ..*r
+                },
+            }
+        };
+        // Part a lies before the cut, so its strip is at its end and b's at its start.
+        for (k, r) in [strip(&a, false), strip(&b, true)].iter().enumerate() {
+            for v in r.v0..r.v1 {
+                for u in r.u0..r.u1 {
+                    let cell = self.cell(u, v);
+                    if cell.filled > 0 {
+                        let n = f64::from(cell.filled);
+                        strips[k].0 += cell.height - n * c.dot(&position(u, v));
+                        strips[k].1 += n;
+                    }
+                }
+            }
+        }
+        for v in seam.v0..seam.v1 {
+            for u in seam.u0..seam.u1 {
+                let n = f64::from(self.cell(u, v).filled);
+                if n > 0.0 {
+                    apart += n * (ca - cb).dot(&position(u, v)).abs();
+                    seam_pixels += n;
+                }
+            }
+        }
+        // Fronts standing side by side touch along the seam; parts with empty space between
+        // them are a face that goods in front cut in two, which the occlusion step judged.
+        let (mut touching, mut along) = (0usize, 0usize);
+        let seam_cells: Vec<[&Cell; 2]> = if across_u {
+            (seam.v0..seam.v1)
+                .map(|v| [self.cell(seam.u0, v), self.cell(seam.u0 + 1, v)])
+                .collect()
+        } else {
+            (seam.u0..seam.u1)
+                .map(|u| [self.cell(u, seam.v0), self.cell(u, seam.v0 + 1)])
+                .collect()
+        };
+        for [x, y] in seam_cells {
+            along += usize::from(x.filled > 0 || y.filled > 0);
+            touching += usize::from(x.filled > 0 && y.filled > 0);
+        }
+        if seam_pixels == 0.0
+            || strips.iter().any(|s| s.1 == 0.0)
+            || touching < min_run()
+            || 2 * touching < along
+        {
+            return None;
+        }
+        let jump = (strips[0].0 / strips[0].1 - strips[1].0 / strips[1].1).abs();
+        Some(((apart / seam_pixels).min(jump), 1.0 - (ea + eb) / e))
     }
 
     /// The range around the filled cells inside `within`, leaving out rows and columns with
@@ -170,7 +324,8 @@ impl FaceGrid {
     }
 
     /// The best cut of the filled cells inside `part` along one grid line: the two parts'
-    /// ranges, if the cut explains enough open cells.
+    /// ranges, if the cut explains enough open cells or parts two planes a step apart. A step
+    /// is found where its seam lies, so a step cut goes before any notch cut.
     fn best_cut(&self, part: Range, params: &SegmentParams) -> Option<(Range, Range)> {
         let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
         let min_run = min_run();
@@ -178,12 +333,24 @@ impl FaceGrid {
         let min_open = (f64::from(params.notch_share) * self.count_filled(whole) as f64)
             .max(MIN_NOTCH_AREA / (CELL * CELL));
         let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
-        let mut consider = |a: Range, b: Range| {
+        let mut best_step: Option<(f64, Range, Range)> = None;
+        let mut consider = |a: Range, b: Range, seam: Range, across_u: bool| {
             let (Some(ta), Some(tb)) = (self.tight(a, min_run), self.tight(b, min_run)) else {
                 return;
             };
             let big_enough = |r: &Range| r.u1 - r.u0 >= min_side && r.v1 - r.v0 >= min_side;
             if !big_enough(&ta) || !big_enough(&tb) {
+                return;
+            }
+            if params.step_depth > 0.0
+                && let Some((gap, gain)) = self.step(a, b, seam, across_u)
+                && gap >= f64::from(params.step_depth)
+                && gain >= MIN_STEP_GAIN
+                && best_step.is_none_or(|(g, _, _)| gain > g)
+            {
+                best_step = Some((gain, a, b));
+            }
+            if !self.notches_judged {
                 return;
             }
             // Open notches the two rectangles leave out are explained by the cut; open cells
@@ -199,12 +366,34 @@ impl FaceGrid {
             }
         };
         for cut in whole.u0 + min_side..whole.u1.saturating_sub(min_side - 1) {
-            consider(Range { u1: cut, ..whole }, Range { u0: cut, ..whole });
+            let seam = Range {
+                u0: cut - 1,
+                u1: cut + 1,
+                ..whole
+            };
+            consider(
+                Range { u1: cut, ..whole },
+                Range { u0: cut, ..whole },
+                seam,
+                true,
+            );
         }
         for cut in whole.v0 + min_side..whole.v1.saturating_sub(min_side - 1) {
-            consider(Range { v1: cut, ..whole }, Range { v0: cut, ..whole });
+            let seam = Range {
+                v0: cut - 1,
+                v1: cut + 1,
+                ..whole
+            };
+            consider(
+                Range { v1: cut, ..whole },
+                Range { v0: cut, ..whole },
+                seam,
+                false,
+            );
         }
-        best.map(|(_, a, b)| (a, b))
+        best_step
+            .map(|(_, a, b)| (a, b))
+            .or(best.map(|(_, a, b)| (a, b)))
     }
 }
 
@@ -264,7 +453,7 @@ fn face_grid(
     }
     let eye = frame.eye.cast::<f64>();
     let (centroid, normal, rms) = facing_plane(pixels, frame, &eye)?;
-    if rms > MAX_FACE_RMS {
+    if rms > MAX_STEP_FACE_RMS {
         return None;
     }
     let points: Vec<Point3<f64>> = pixels.iter().map(|&i| frame.points[i].cast()).collect();
@@ -300,17 +489,22 @@ fn face_grid(
         .iter()
         .map(|q| index(q).expect("the grid spans the face"))
         .collect();
-    for &c in &cell_of {
+    for (&c, p) in cell_of.iter().zip(&points) {
+        let height = normal.dot(&(p - centroid));
         cells[c].filled += 1;
+        cells[c].height += height;
+        cells[c].height_squared += height * height;
     }
     let mut grid = FaceGrid {
         nu,
         nv,
         cells,
+        notches_judged: false,
         cell_of,
     };
-    // A face that fills nearly all of its rectangle has too little room for a notch: most
-    // faces stop here, before the costlier look around them.
+    // A face that fills nearly all of its rectangle has too little room for a notch, and a
+    // notch beside a face bent past MAX_FACE_RMS says little: most faces are judged for steps
+    // alone, without the costlier look around them.
     let whole = grid.tight(
         Range {
             u0: 0,
@@ -322,9 +516,14 @@ fn face_grid(
     )?;
     let filled = grid.count_filled(whole) as f64;
     let room = whole.area() as f64 - filled;
-    if room < f64::from(params.notch_share) * filled || room * CELL * CELL < MIN_NOTCH_AREA {
-        return None;
+    if rms > MAX_FACE_RMS
+        || params.notch_share <= 0.0
+        || room < f64::from(params.notch_share) * filled
+        || room * CELL * CELL < MIN_NOTCH_AREA
+    {
+        return Some(grid);
     }
+    grid.notches_judged = true;
     // The rest of the rectangle is looked for around the face's image box: a rectangle turned
     // in the image reaches past it, by at most half its size on each side.
     let (w, h) = (frame.width, frame.height);
@@ -404,7 +603,7 @@ pub(super) fn split_flush_faces(
     frame: &Organized,
     params: &SegmentParams,
 ) {
-    if params.notch_share <= 0.0 {
+    if params.notch_share <= 0.0 && params.step_depth <= 0.0 {
         return;
     }
     let (w, h) = (frame.width, frame.height);

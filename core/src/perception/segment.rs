@@ -125,6 +125,11 @@ pub struct SegmentParams {
     pub notch_share: f32,
     /// What the camera sees counts as past a face's plane when it is this far behind it.
     pub notch_depth: f32,
+    /// A face is also cut in two where its two parts are each flat and their planes lie at
+    /// least this far apart along the seam: fronts of goods standing a few millimetres apart,
+    /// which region growing takes for one surface under the sensor's noise. 0 turns the test
+    /// off (docs/import.md).
+    pub step_depth: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
     /// Euclidean clustering: the fewest voxels a cluster keeps.
@@ -172,6 +177,7 @@ impl Default for SegmentParams {
             occluded_stray: 0.035,
             notch_share: 0.1,
             notch_depth: 0.01,
+            step_depth: 0.003,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
@@ -243,6 +249,7 @@ impl SegmentParams {
             "occluded_stray" => self.occluded_stray = number()?.min(1.0) as f32,
             "notch_share" => self.notch_share = number()? as f32,
             "notch_depth" => self.notch_depth = mm()?,
+            "step_depth" => self.step_depth = mm()?,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
             "decomposition.threshold" => self.decomposition.threshold = number()?,
@@ -1513,6 +1520,39 @@ mod tests {
             1,
             "0 leaves colour out"
         );
+    }
+
+    #[test]
+    fn boxes_side_by_side_with_fronts_a_few_millimetres_apart_are_two_objects() {
+        // Two boxes of one size touching side by side, the right one 5 mm further back: under
+        // the sensor's noise region growing takes both fronts for one face, and no notch
+        // shows beside them.
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let block = |id, x, y| {
+            (
+                id,
+                OrientedBox::new(
+                    Point3::new(x, y, 0.05),
+                    Vector3::new(0.12, 0.10, 0.10),
+                    rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]),
+                ),
+            )
+        };
+        let boxes = [block(1, 0.105, 0.12), block(2, 0.225, 0.125)];
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let count = |step_depth: f32| {
+            let params = SegmentParams {
+                step_depth,
+                ..SegmentParams::default()
+            };
+            let seg = segment(&view.depth, None, &camera, &shelf, &params);
+            super::super::evaluate::match_masks(&view.masks, &seg.masks)
+        };
+        let stepped = count(SegmentParams::default().step_depth);
+        assert_eq!(stepped.predicted, 2, "{stepped:?}");
+        assert!(stepped.mean_iou() > 0.8, "{stepped:?}");
+        assert_eq!(count(0.0).predicted, 1, "one face without the step test");
     }
 
     #[test]
