@@ -95,6 +95,34 @@ impl Range {
     }
 }
 
+/// The `width` cells of `a` that end at the cut between it and `b` (cut across u, or across v),
+/// and the `width` cells of `b` that start there; each no wider than its part.
+fn beside_cut(a: Range, b: Range, across_u: bool, width: usize) -> (Range, Range) {
+    if across_u {
+        (
+            Range {
+                u0: a.u1.saturating_sub(width).max(a.u0),
+                ..a
+            },
+            Range {
+                u1: (b.u0 + width).min(b.u1),
+                ..b
+            },
+        )
+    } else {
+        (
+            Range {
+                v0: a.v1.saturating_sub(width).max(a.v0),
+                ..a
+            },
+            Range {
+                v1: (b.v0 + width).min(b.v1),
+                ..b
+            },
+        )
+    }
+}
+
 /// Least-squares sums of cell heights over cell positions, for the plane `h = a + b u + c v`
 /// (u, v in cells) through part of a face.
 #[derive(Debug, Clone, Copy, Default)]
@@ -128,21 +156,26 @@ impl FaceGrid {
         &self.cells[v * self.nu + u]
     }
 
+    /// The filled cells inside `range`, each with its position `(1, u, v)` (u, v at the cell's
+    /// centre, in cells) for the plane fits.
+    fn filled_cells(&self, range: Range) -> impl Iterator<Item = (Vector3<f64>, &Cell)> {
+        (range.v0..range.v1)
+            .flat_map(move |v| (range.u0..range.u1).map(move |u| (u, v)))
+            .map(|(u, v)| {
+                let position = Vector3::new(1.0, u as f64 + 0.5, v as f64 + 0.5);
+                (position, self.cell(u, v))
+            })
+            .filter(|(_, cell)| cell.filled > 0)
+    }
+
     fn height_sums(&self, range: Range) -> HeightSums {
         let mut sums = HeightSums::default();
-        for v in range.v0..range.v1 {
-            for u in range.u0..range.u1 {
-                let cell = self.cell(u, v);
-                if cell.filled == 0 {
-                    continue;
-                }
-                let n = f64::from(cell.filled);
-                let x = Vector3::new(1.0, u as f64 + 0.5, v as f64 + 0.5);
-                sums.normal += n * x * x.transpose();
-                sums.moment += x * cell.height;
-                sums.squares += cell.height_squared;
-                sums.pixels += n;
-            }
+        for (x, cell) in self.filled_cells(range) {
+            let n = f64::from(cell.filled);
+            sums.normal += n * x * x.transpose();
+            sums.moment += x * cell.height;
+            sums.squares += cell.height_squared;
+            sums.pixels += n;
         }
         sums
     }
@@ -155,7 +188,7 @@ impl FaceGrid {
     /// bends away tilts the plane of the part that holds it, but shows no step where the cut
     /// is. None when either part has too few cells for a plane, is not flat on its own, or
     /// does not touch the other along the seam.
-    fn step(&self, a: Range, b: Range, seam: Range, across_u: bool) -> Option<(f64, f64)> {
+    fn step(&self, a: Range, b: Range, across_u: bool) -> Option<(f64, f64)> {
         let (sa, sb) = (self.height_sums(a), self.height_sums(b));
         let mut both = sa;
         both.add(&sb);
@@ -166,67 +199,38 @@ impl FaceGrid {
         if e <= 0.0 || !flat(ea, &sa) || !flat(eb, &sb) {
             return None;
         }
-        let position = |u: usize, v: usize| Vector3::new(1.0, u as f64 + 0.5, v as f64 + 0.5);
-        // Planes apart along the seam, and residual heights over the one plane in the strips.
-        let (mut apart, mut seam_pixels) = (0.0, 0.0);
-        let mut strips = [(0.0, 0.0); 2];
-        let strip = |r: &Range, near_start: bool| -> Range {
-            match (across_u, near_start) {
-                (true, true) => Range {
-                    u1: (r.u0 + STEP_STRIP).min(r.u1),
-                    ..*r
-                },
-                (true, false) => Range {
-                    u0: r.u1.saturating_sub(STEP_STRIP).max(r.u0),
-                    ..*r
-                },
-                (false, true) => Range {
-                    v1: (r.v0 + STEP_STRIP).min(r.v1),
-                    ..*r
-                },
-                (false, false) => Range {
-                    v0: r.v1.saturating_sub(STEP_STRIP).max(r.v0),
-                    ..*r
-                },
-            }
+        // Residual heights over the one plane in the strips either side of the cut.
+        let (strip_a, strip_b) = beside_cut(a, b, across_u, STEP_STRIP);
+        let strips = [strip_a, strip_b].map(|strip| {
+            self.filled_cells(strip)
+                .fold((0.0, 0.0), |(sum, pixels), (x, cell)| {
+                    let n = f64::from(cell.filled);
+                    (sum + cell.height - n * c.dot(&x), pixels + n)
+                })
+        });
+        // The two planes apart along the seam, the cells on either side of the cut.
+        let (seam_a, seam_b) = beside_cut(a, b, across_u, 1);
+        let seam = Range {
+            u0: seam_a.u0,
+            u1: seam_b.u1,
+            v0: seam_a.v0,
+            v1: seam_b.v1,
         };
-        // Part a lies before the cut, so its strip is at its end and b's at its start.
-        for (k, r) in [strip(&a, false), strip(&b, true)].iter().enumerate() {
-            for v in r.v0..r.v1 {
-                for u in r.u0..r.u1 {
-                    let cell = self.cell(u, v);
-                    if cell.filled > 0 {
-                        let n = f64::from(cell.filled);
-                        strips[k].0 += cell.height - n * c.dot(&position(u, v));
-                        strips[k].1 += n;
-                    }
-                }
-            }
-        }
-        for v in seam.v0..seam.v1 {
-            for u in seam.u0..seam.u1 {
-                let n = f64::from(self.cell(u, v).filled);
-                if n > 0.0 {
-                    apart += n * (ca - cb).dot(&position(u, v)).abs();
-                    seam_pixels += n;
-                }
-            }
-        }
+        let (apart, seam_pixels) =
+            self.filled_cells(seam)
+                .fold((0.0, 0.0), |(sum, pixels), (x, cell)| {
+                    let n = f64::from(cell.filled);
+                    (sum + n * (ca - cb).dot(&x).abs(), pixels + n)
+                });
         // Fronts standing side by side touch along the seam; parts with empty space between
         // them are a face that goods in front cut in two, which the occlusion step judged.
         let (mut touching, mut along) = (0usize, 0usize);
-        let seam_cells: Vec<[&Cell; 2]> = if across_u {
-            (seam.v0..seam.v1)
-                .map(|v| [self.cell(seam.u0, v), self.cell(seam.u0 + 1, v)])
-                .collect()
-        } else {
-            (seam.u0..seam.u1)
-                .map(|u| [self.cell(u, seam.v0), self.cell(u, seam.v0 + 1)])
-                .collect()
+        let cells = |r: Range| {
+            (r.v0..r.v1).flat_map(move |v| (r.u0..r.u1).map(move |u| self.cell(u, v).filled > 0))
         };
-        for [x, y] in seam_cells {
-            along += usize::from(x.filled > 0 || y.filled > 0);
-            touching += usize::from(x.filled > 0 && y.filled > 0);
+        for (x, y) in cells(seam_a).zip(cells(seam_b)) {
+            along += usize::from(x || y);
+            touching += usize::from(x && y);
         }
         if seam_pixels == 0.0
             || strips.iter().any(|s| s.1 == 0.0)
@@ -334,7 +338,7 @@ impl FaceGrid {
             .max(MIN_NOTCH_AREA / (CELL * CELL));
         let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
         let mut best_step: Option<(f64, Range, Range)> = None;
-        let mut consider = |a: Range, b: Range, seam: Range, across_u: bool| {
+        let mut consider = |a: Range, b: Range, across_u: bool| {
             let (Some(ta), Some(tb)) = (self.tight(a, min_run), self.tight(b, min_run)) else {
                 return;
             };
@@ -343,7 +347,7 @@ impl FaceGrid {
                 return;
             }
             if params.step_depth > 0.0
-                && let Some((gap, gain)) = self.step(a, b, seam, across_u)
+                && let Some((gap, gain)) = self.step(a, b, across_u)
                 && gap >= f64::from(params.step_depth)
                 && gain >= MIN_STEP_GAIN
                 && best_step.is_none_or(|(g, _, _)| gain > g)
@@ -366,28 +370,12 @@ impl FaceGrid {
             }
         };
         for cut in whole.u0 + min_side..whole.u1.saturating_sub(min_side - 1) {
-            let seam = Range {
-                u0: cut - 1,
-                u1: cut + 1,
-                ..whole
-            };
-            consider(
-                Range { u1: cut, ..whole },
-                Range { u0: cut, ..whole },
-                seam,
-                true,
-            );
+            consider(Range { u1: cut, ..whole }, Range { u0: cut, ..whole }, true);
         }
         for cut in whole.v0 + min_side..whole.v1.saturating_sub(min_side - 1) {
-            let seam = Range {
-                v0: cut - 1,
-                v1: cut + 1,
-                ..whole
-            };
             consider(
                 Range { v1: cut, ..whole },
                 Range { v0: cut, ..whole },
-                seam,
                 false,
             );
         }
