@@ -61,6 +61,9 @@ enum Command {
     Dataset(model::DatasetArgs),
     /// Score the learned collapse model on a dataset split: pixel accuracy, IoU, precision.
     EvalModel(model::EvalModelArgs),
+    /// How repeatable the dataset's collapse labels are: the twin run again on scenes whose
+    /// boxes moved by a millimetre or less, scored against the labels.
+    EvalLabels(model::EvalLabelsArgs),
     /// Infer support relations and a safe extraction order with a collapse predictor.
     Support(support::SupportArgs),
     /// Precision and recall of a predictor's relations against scenes' ground truth.
@@ -172,6 +175,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Inspect { scene, json } => inspect::run(&scene, json),
         Command::Dataset(args) => model::dataset(&args),
         Command::EvalModel(args) => model::eval_model(&args),
+        Command::EvalLabels(args) => model::eval_labels(&args),
         Command::Support(args) => support::support(&args),
         Command::Eval(args) => support::eval(&args),
         Command::Predict(args) => support::predict(&args),

@@ -13,6 +13,7 @@ use cairn_core::collapse::{CollapsePredictor, Counts, Heatmap};
 use cairn_core::io::write_atomic;
 use cairn_core::render::NoiseModel;
 use cairn_core::scene;
+use cairn_core::synth::agreement::{AgreementOptions, LabelCounts, label_agreement};
 use cairn_core::synth::dataset::{self, DatasetOptions, Shard, Split};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
@@ -222,6 +223,117 @@ pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
                 r.pixel_accuracy, r.iou, r.precision
             );
         }
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct EvalLabelsArgs {
+    /// Samples in the dataset whose scenes are measured (as `cairn dataset --count`).
+    #[arg(long, default_value_t = 25000)]
+    count: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Side of the square images the labels are scored at, pixels (the model's input size).
+    #[arg(long, default_value_t = 128)]
+    size: u32,
+    /// Which split's scenes to measure: train, val or test.
+    #[arg(long, default_value = "test")]
+    split: Split,
+    /// Measure only the first N scenes of the split.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Perturbed runs of the twin per scene (odd).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Largest shift of a box's centre along each axis, millimetres.
+    #[arg(long, default_value_t = 1.0)]
+    shift: f64,
+    /// Largest turn of a box about a random axis, degrees.
+    #[arg(long, default_value_t = 0.5)]
+    turn: f64,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn eval_labels(args: &EvalLabelsArgs) -> Result<()> {
+    let opts = DatasetOptions {
+        count: args.count,
+        seed: args.seed,
+        size: args.size,
+        ..DatasetOptions::default()
+    };
+    let mut scenes: Vec<_> = dataset::plan(&opts)
+        .into_iter()
+        .filter(|s| s.split == args.split)
+        .collect();
+    if let Some(n) = args.limit {
+        scenes.truncate(n);
+    }
+    if scenes.is_empty() {
+        bail!(
+            "no scenes in the {} split of {} samples",
+            args.split,
+            args.count
+        );
+    }
+    let perturbation = AgreementOptions {
+        runs: args.runs,
+        shift: args.shift / 1000.0,
+        turn: args.turn.to_radians(),
+        seed: args.seed,
+    };
+    let bar = progress::bar(scenes.len() as u64, "scenes");
+    let agreement = label_agreement(&opts, &scenes, &perturbation, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let entry = |c: &LabelCounts| {
+        json!({
+            "samples": c.samples,
+            "unanimous": c.unanimous as f64 / c.samples.max(1) as f64,
+            "one_run": Ratios::of(&c.one_run),
+            "majority": Ratios::of(&c.majority),
+        })
+    };
+    let mut report = entry(&agreement.all);
+    report["scenes"] = json!(agreement.scenes);
+    report["split"] = json!(args.split.name());
+    report["runs"] = json!(args.runs);
+    report["shift_mm"] = json!(args.shift);
+    report["turn_deg"] = json!(args.turn);
+    report["by_arrangement"] = agreement
+        .by_arrangement
+        .iter()
+        .map(|(k, c)| (k.clone(), entry(c)))
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    if args.json {
+        println!("{report}");
+        return Ok(());
+    }
+    println!(
+        "{} samples from {} {} scenes, each box moved up to {} mm and turned up to {} deg, {} runs:",
+        agreement.all.samples, agreement.scenes, args.split, args.shift, args.turn, args.runs
+    );
+    let line = |name: &str, c: &LabelCounts| {
+        let unanimous = 100.0 * c.unanimous as f64 / c.samples.max(1) as f64;
+        let c1 = &c.one_run;
+        if c1.true_positive + c1.false_positive + c1.false_negative == 0 {
+            println!(
+                "  {name:<8} {:>5} samples: nothing moved in any label or run",
+                c.samples
+            );
+            return;
+        }
+        let (one, most) = (Ratios::of(&c.one_run), Ratios::of(&c.majority));
+        println!(
+            "  {name:<8} {:>5} samples: unchanged in all runs {unanimous:.1} %; one run IoU {:.3} \
+             (pixel accuracy {:.4}); majority IoU {:.3} (pixel accuracy {:.4})",
+            c.samples, one.iou, one.pixel_accuracy, most.iou, most.pixel_accuracy
+        );
+    };
+    line("all", &agreement.all);
+    for (k, c) in &agreement.by_arrangement {
+        line(k, c);
     }
     Ok(())
 }

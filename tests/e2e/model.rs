@@ -144,3 +144,48 @@ fn bench_predict_reports_the_contract_fields() {
         "{v}"
     );
 }
+
+#[test]
+fn eval_labels_scores_perturbed_reruns_against_the_labels() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "eval-labels",
+            "--count",
+            "200",
+            "--seed",
+            "5",
+            "--split",
+            "train",
+            "--limit",
+            "2",
+            "--runs",
+            "3",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        json(&cairn_ok(&args))
+    };
+    // Unperturbed, the twin repeats itself exactly.
+    let same = run(&["--shift", "0", "--turn", "0"]);
+    assert_eq!(same["scenes"], 2);
+    assert_eq!(same["unanimous"], 1.0, "{same}");
+    assert_eq!(same["one_run"]["pixel_accuracy"], 1.0, "{same}");
+    assert_eq!(same["majority"]["pixel_accuracy"], 1.0, "{same}");
+
+    let moved = run(&[]);
+    assert_eq!(moved["samples"], same["samples"]);
+    for key in ["one_run", "majority"] {
+        let v = moved[key]["pixel_accuracy"].as_f64().unwrap();
+        assert!((0.9..=1.0).contains(&v), "{key}: {moved}");
+    }
+    let arrangements: u64 = moved["by_arrangement"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|a| a["samples"].as_u64().unwrap())
+        .sum();
+    assert_eq!(arrangements, moved["samples"].as_u64().unwrap());
+
+    let msg = cairn_err(&["eval-labels", "--runs", "4"]);
+    assert!(msg.contains("--runs"), "{msg}");
+}

@@ -132,9 +132,32 @@ impl Counts {
     /// Pixels with heat >= `threshold` count as predicted collapse; mask pixels > 0 as true
     /// collapse.
     pub fn of(heatmap: &Heatmap, truth: &GrayImage, threshold: f32) -> Self {
+        Self::tally(
+            heatmap
+                .as_raw()
+                .iter()
+                .zip(truth.as_raw())
+                .map(|(&p, &t)| (p >= threshold, t > 0)),
+        )
+    }
+
+    /// Pixels > 0 in `predicted` count as predicted collapse, pixels > 0 in `truth` as true
+    /// collapse: one label scored against another.
+    pub fn of_masks(predicted: &GrayImage, truth: &GrayImage) -> Self {
+        Self::tally(
+            predicted
+                .as_raw()
+                .iter()
+                .zip(truth.as_raw())
+                .map(|(&p, &t)| (p > 0, t > 0)),
+        )
+    }
+
+    /// Counts of (predicted, true) pixel pairs.
+    fn tally(pixels: impl Iterator<Item = (bool, bool)>) -> Self {
         let mut c = Counts::default();
-        for (&p, &t) in heatmap.as_raw().iter().zip(truth.as_raw()) {
-            match (p >= threshold, t > 0) {
+        for pair in pixels {
+            match pair {
                 (true, true) => c.true_positive += 1,
                 (false, false) => c.true_negative += 1,
                 (true, false) => c.false_positive += 1,

@@ -23,7 +23,7 @@ use crate::collapse::mask_of_objects;
 use crate::collapse::physics::PhysicsPredictor;
 use crate::io::write_atomic;
 use crate::render::NoiseModel;
-use crate::scene::ObjectId;
+use crate::scene::{ObjectId, Scene};
 use crate::sim::{ids, removals};
 
 /// The format name written into `dataset.json`; readers refuse others.
@@ -360,14 +360,15 @@ pub fn write_shard(
     Ok(summary)
 }
 
-fn write_scene(
+/// The scene a plan stands for, as the dataset renders it, and the seed it was drawn with (a
+/// redraw's when the first seeds could not be generated).
+pub fn generate_scene(
     opts: &DatasetOptions,
     plan: &ScenePlan,
-    dir: &Path,
-) -> Result<Vec<Sample>, DatasetError> {
+) -> Result<(Scene, u64), DatasetError> {
     let mut seed = plan.seed;
     let mut retry = 0;
-    let scene = loop {
+    loop {
         let generated = generate(&GenerateOptions {
             arrangement: plan.arrangement,
             objects: plan.objects,
@@ -381,7 +382,7 @@ fn write_scene(
             },
         });
         match generated {
-            Ok(scene) => break scene,
+            Ok(scene) => return Ok((scene, seed)),
             Err(e) if retry + 1 >= SCENE_RETRIES => {
                 return Err(DatasetError::Generate {
                     index: plan.index,
@@ -399,7 +400,15 @@ fn write_scene(
                 seed = scene_seed(opts.seed, plan.index, retry);
             }
         }
-    };
+    }
+}
+
+fn write_scene(
+    opts: &DatasetOptions,
+    plan: &ScenePlan,
+    dir: &Path,
+) -> Result<Vec<Sample>, DatasetError> {
+    let (scene, seed) = generate_scene(opts, plan)?;
 
     let split = plan.split.name();
     let stem = format!("{split}/{:06}", plan.index);

@@ -1,6 +1,7 @@
 //! Synthetic scenes: from a box list or a random arrangement, through the physics twin and the
 //! renderer, to a scene with ground-truth support relations.
 
+pub mod agreement;
 pub mod boxes;
 pub mod build;
 pub mod dataset;
