@@ -51,16 +51,23 @@ class Encoder(nn.Module):
         return out
 
 
+def scaled(widths: tuple[int, ...], factor: float) -> tuple[int, ...]:
+    return tuple(max(4, 4 * round(w * factor / 4)) for w in widths)
+
+
 class CollapseNet(nn.Module):
     DEPTH_WIDTHS = (16, 32, 48, 64)
     MASK_WIDTHS = (8, 16, 16, 16)
     DECODER_WIDTHS = (48, 24, 16)
 
-    def __init__(self):
+    def __init__(self, width: float = 1.0):
+        """`width` scales every layer (rounded to a multiple of 4): the trade between accuracy
+        and milliseconds per heatmap on the robot cell's CPU."""
         super().__init__()
-        self.depth = Encoder(self.DEPTH_WIDTHS, double=True)
-        self.mask = Encoder(self.MASK_WIDTHS, double=False)
-        d, m, up = self.DEPTH_WIDTHS, self.MASK_WIDTHS, self.DECODER_WIDTHS
+        d, m, up = (scaled(w, width) for w in
+                    (self.DEPTH_WIDTHS, self.MASK_WIDTHS, self.DECODER_WIDTHS))
+        self.depth = Encoder(d, double=True)
+        self.mask = Encoder(m, double=False)
         self.bottleneck = conv(d[3] + m[3], d[3])
         self.up = nn.ModuleList(
             [

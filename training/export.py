@@ -62,7 +62,8 @@ def choose_threshold(net: CollapseNet, root: str) -> dict:
     fp = np.cumsum(neg[::-1])[::-1]
     fn = pos.sum() - tp
     iou = tp / np.maximum(tp + fp + fn, 1)
-    k = int(np.argmax(iou))
+    # Bin 0 would say every pixel collapses, and has no logit to shift by.
+    k = 1 + int(np.argmax(iou[1:]))
     total = pos.sum() + neg.sum() + int((val.target == 1).sum())
     return {"raw_threshold": k / bins, "validation_iou": float(iou[k]),
             "validation_iou_at_0.5": float(iou[bins // 2]),
@@ -121,7 +122,9 @@ def main() -> None:
     best = torch.load(os.path.join(args.work, "best.pt"), map_location="cpu", weights_only=False)
     ckpt = torch.load(os.path.join(args.work, "checkpoint.pt"), map_location="cpu",
                       weights_only=False)
-    net = CollapseNet()
+    # Checkpoints from before --width existed were all of the first size.
+    width = ckpt["args"].get("width", 1.0)
+    net = CollapseNet(width)
     net.load_state_dict(best["model"])
     net.eval()
     calibration = choose_threshold(net, args.data)
@@ -155,7 +158,7 @@ def main() -> None:
         "sha256": digest,
         "architecture": "two-branch encoder-decoder (depth branch, target-mask branch, "
                         "concatenated, decoder with skip connections from both), "
-                        f"{parameters(net)} parameters",
+                        f"{parameters(net)} parameters, width {width}",
         "input": {
             "size": size,
             "depth": {
@@ -194,6 +197,7 @@ def main() -> None:
         "training": {
             "loss": "focal, alpha_1 = 0.25, alpha_0 = 0.75, gamma = 2 (paper 000 eq. 1)",
             "optimizer": "Adam",
+            "width": width,
             "lr": train_args["lr"],
             "schedule": schedule,
             "batch": train_args["batch"],
@@ -225,7 +229,7 @@ def main() -> None:
             f" --patience {train_args['patience']} --epochs {train_args['epochs']}"
             f" --schedule {schedule}"
             f" --lr-factor {train_args.get('lr_factor', 0.3)}"
-            f" --shift {train_args.get('shift', 0)}",
+            f" --shift {train_args.get('shift', 0)} --width {width}",
             f"python training/export.py --data {data_name} --work run --out {args.out}",
         ],
     }

@@ -117,6 +117,9 @@ def main() -> None:
                    help="the plateau schedule's multiplier")
     p.add_argument("--shift", type=int, default=0,
                    help="move each batch by up to this many pixels each way (0: off)")
+    p.add_argument("--width", type=float, default=1.0,
+                   help="scale every layer's width by this (1: the shipped size); the cost "
+                        "per heatmap grows about with its square")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--device", default="cpu", help="cpu, or cuda when there is a GPU")
@@ -146,7 +149,7 @@ def main() -> None:
     log.info("data: %d train, %d val samples (%.1f s to load)", len(train), len(val),
              time.time() - t0)
 
-    net = CollapseNet().to(device)
+    net = CollapseNet(args.width).to(device)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches = (len(train) + args.batch - 1) // args.batch
     if args.schedule == "cosine":
@@ -167,6 +170,10 @@ def main() -> None:
         if trained_with != args.schedule:
             sys.exit(f"{ckpt_path}: trained with --schedule {trained_with}; resume with the same "
                      f"schedule (asked for {args.schedule})")
+        trained_width = ckpt.get("args", {}).get("width", 1.0)
+        if trained_width != args.width:
+            sys.exit(f"{ckpt_path}: trained with --width {trained_width}; resume with the same "
+                     f"width (asked for {args.width})")
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         state = ckpt["state"]
