@@ -16,7 +16,7 @@ use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
 use cairn_core::plan::replenish::ArrangementClass;
 use cairn_core::render::NoiseModel;
-use cairn_core::scene::{self, Camera, Shelf};
+use cairn_core::scene::{self, Camera, ObjectId, Shelf};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
 use nalgebra::Point3;
@@ -337,6 +337,15 @@ fn evaluation_scene(seed: u64, k: usize) -> Result<scene::Scene> {
     Ok(synth::generate(&opts)?)
 }
 
+/// One scored scene, as `--save-worst` and the JSON's `worst` list give it.
+struct WorstScene {
+    mean_iou: f64,
+    scene: usize,
+    objects: usize,
+    found: usize,
+    flush_pairs: Vec<(ObjectId, ObjectId)>,
+}
+
 pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     if args.scenes == 0 {
         bail!("--scenes must be at least 1");
@@ -365,10 +374,13 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let mut centre = Vec::new();
     let mut angle = Vec::new();
     let mut classes: BTreeMap<(&'static str, &'static str), usize> = BTreeMap::new();
-    let mut worst: Vec<(f64, usize, usize, usize)> = Vec::new();
+    let mut worst: Vec<WorstScene> = Vec::new();
     // Scenes where objects were joined (too few found) or split (too many): which way the
     // count goes wrong says which parameters to turn.
     let (mut too_few, mut too_many) = (0usize, 0usize);
+    // Scenes holding goods that stand flush, and how many of those came out right: depth has
+    // no seam between such goods, so they bound what depth alone can count.
+    let (mut flush, mut flush_right) = (0usize, 0usize);
     for (k, r) in results.into_iter().enumerate() {
         let (arrangement, s) = r?;
         let iou = s.masks.mean_iou();
@@ -377,11 +389,21 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         objects += s.masks.matches.len();
         too_few += usize::from(s.masks.predicted < s.masks.matches.len());
         too_many += usize::from(s.masks.predicted > s.masks.matches.len());
+        if !s.flush_pairs.is_empty() {
+            flush += 1;
+            flush_right += usize::from(s.masks.count_right());
+        }
         let e = per_arrangement.entry(arrangement).or_default();
         e.0 += 1;
         e.1 += iou;
         e.2 += usize::from(s.masks.count_right());
-        worst.push((iou, k, s.masks.matches.len(), s.masks.predicted));
+        worst.push(WorstScene {
+            mean_iou: iou,
+            scene: k,
+            objects: s.masks.matches.len(),
+            found: s.masks.predicted,
+            flush_pairs: s.flush_pairs.clone(),
+        });
         for b in &s.boxes {
             centre.push(b.centre_error * 1000.0);
             angle.push(b.angle_error.to_degrees());
@@ -390,9 +412,9 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
                 .or_default() += 1;
         }
     }
-    worst.sort_by(|a, b| a.0.total_cmp(&b.0));
+    worst.sort_by(|a, b| a.mean_iou.total_cmp(&b.mean_iou));
     if let Some(dir) = &args.save_worst {
-        for &(_, k, _, _) in worst.iter().take(args.worst) {
+        for k in worst.iter().take(args.worst).map(|w| w.scene) {
             let scene = evaluation_scene(args.seed, k)?;
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
@@ -440,6 +462,9 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "count_accuracy": right as f64 / n,
         "scenes_too_few": too_few,
         "scenes_too_many": too_many,
+        "scenes_with_flush_goods": flush,
+        "flush_scenes_right": flush_right,
+        "count_accuracy_without_flush": (right - flush_right) as f64 / (args.scenes - flush).max(1) as f64,
         "by_arrangement": per_arrangement.iter().map(|(a, (k, iou, r))| json!({
             "arrangement": a, "scenes": k, "mean_iou": iou / *k as f64,
             "count_accuracy": *r as f64 / *k as f64,
@@ -451,8 +476,9 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             "true": t.name(),
             "found": all_classes.iter().map(|f| (f.name(), classes.get(&(t.name(), f.name())).copied().unwrap_or(0))).collect::<BTreeMap<_, _>>(),
         })).collect::<Vec<_>>(),
-        "worst": worst.iter().take(args.worst).map(|(iou, k, t, p)| json!({
-            "scene": k, "mean_iou": iou, "objects": t, "found": p,
+        "worst": worst.iter().take(args.worst).map(|w| json!({
+            "scene": w.scene, "mean_iou": w.mean_iou, "objects": w.objects, "found": w.found,
+            "flush_pairs": w.flush_pairs,
         })).collect::<Vec<_>>(),
     });
     if args.json {
@@ -461,7 +487,8 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         println!(
             "{} scenes, {} objects ({}): mean mask IoU {:.3}, right count in {:.1} % of scenes; \
              box centre error median {:.1} mm, angle error median {:.1} deg; arrangement \
-             classes right for {:.1} % of objects",
+             classes right for {:.1} % of objects; {} scenes hold goods standing flush \
+             ({} of them counted right), {:.1} % right among the others",
             args.scenes,
             objects,
             params.method.name(),
@@ -469,7 +496,10 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             100.0 * right as f64 / n,
             median(&mut centre),
             median(&mut angle),
-            100.0 * class_right as f64 / class_total.max(1) as f64
+            100.0 * class_right as f64 / class_total.max(1) as f64,
+            flush,
+            flush_right,
+            100.0 * (right - flush_right) as f64 / (args.scenes - flush).max(1) as f64
         );
     }
     Ok(())

@@ -220,9 +220,24 @@ fn segmentation_scores_say_which_way_counts_go_wrong_and_keep_the_worst() {
     let wrong = doc["scenes_too_few"].as_u64().unwrap() + doc["scenes_too_many"].as_u64().unwrap();
     let right = doc["count_accuracy"].as_f64().unwrap() * 4.0;
     assert_eq!(wrong as f64 + right, 4.0, "{doc}");
+    // Scenes with goods standing flush are counted apart, and the rest scored on their own.
+    let flush = doc["scenes_with_flush_goods"].as_u64().unwrap() as f64;
+    let flush_right = doc["flush_scenes_right"].as_u64().unwrap() as f64;
+    assert!(flush_right <= flush && flush <= 4.0, "{doc}");
+    let others = doc["count_accuracy_without_flush"].as_f64().unwrap();
+    if flush < 4.0 {
+        assert!(
+            (others - (right - flush_right) / (4.0 - flush)).abs() < 1e-9,
+            "{doc}"
+        );
+    }
     let worst = doc["worst"].as_array().unwrap();
     assert_eq!(worst.len(), 2, "{doc}");
     for w in worst {
+        for pair in w["flush_pairs"].as_array().unwrap() {
+            let ids = pair.as_array().unwrap();
+            assert!(ids[0].as_u64() < ids[1].as_u64(), "{doc}");
+        }
         let k = w["scene"].as_u64().unwrap();
         for side in ["scene", "found"] {
             let folder = dir.join(format!("{side}-{k}"));

@@ -1,12 +1,13 @@
 //! How well segmentation did against true masks and boxes: one-to-one matching of masks by
 //! IoU, and the centre and angle errors of the matched objects' boxes.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
-use nalgebra::{Matrix3, Rotation3};
+use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 
 use super::segment::{SegmentParams, segment};
 use crate::plan::replenish::{ArrangementClass, classify};
+use crate::render::render;
 use crate::scene::{DepthImage, LabelImage, ObjectId, OrientedBox, Scene};
 
 /// A true object and the predicted one it was matched with (None when unmatched).
@@ -130,6 +131,8 @@ pub struct SceneScores {
     /// For each matched object whose true box is known: centre error (m), angle error (rad),
     /// and the arrangement class of the true box and of the found one.
     pub boxes: Vec<BoxScore>,
+    /// Pairs of counted objects that stand flush, fronts or tops in one plane ([`flush_pairs`]).
+    pub flush_pairs: Vec<(ObjectId, ObjectId)>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -203,7 +206,84 @@ pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
             })
         })
         .collect();
-    SceneScores { masks, boxes }
+    SceneScores {
+        masks,
+        boxes,
+        flush_pairs: flush_pairs(scene, &truth),
+    }
+}
+
+/// Two faces count as one plane when their normals are this close (radians)...
+const FLUSH_ANGLE: f64 = 2.0 * std::f64::consts::PI / 180.0;
+/// ...and each one's points along the border lie this close to the other's plane (metres):
+/// the generator's flush goods stand within a millimetre of each other's plane.
+const FLUSH_DISTANCE: f64 = 0.001;
+/// The fewest pixel pairs along which two objects must meet in one plane to stand flush: about
+/// the border region growing needs to join two patches, with room for a corner's few pixels.
+pub const FLUSH_SEAM: usize = 15;
+
+/// Pairs of objects (lower id first) of `counted`, the objects an evaluation counts, whose
+/// masks meet along at least [`FLUSH_SEAM`] neighbouring pixel pairs where the faces seen on
+/// either side lie in one plane: goods standing flush, fronts or tops. Depth shows no seam
+/// there, to this camera or any other, so depth alone tells such goods apart only where the
+/// outline of their joint face has a notch (docs/import.md), and colour where they differ. Judged
+/// on the scene's true boxes, the face under each border pixel found in a noise-free rendering.
+pub fn flush_pairs(scene: &Scene, counted: &LabelImage) -> Vec<(ObjectId, ObjectId)> {
+    let boxes = scene.boxes();
+    let by_id: HashMap<ObjectId, OrientedBox> = boxes.iter().copied().collect();
+    let depth = render(&scene.camera, &scene.shelf, &boxes).depth;
+    let (w, h) = counted.dimensions();
+    if depth.dimensions() != (w, h) {
+        return Vec::new();
+    }
+    let face = |x: u32, y: u32| -> Option<(ObjectId, Point3<f64>, Vector3<f64>, f64)> {
+        let id = counted.get_pixel(x, y).0[0];
+        let z = f64::from(depth.get_pixel(x, y).0[0]);
+        let b = by_id.get(&id)?;
+        (z > 0.0).then(|| {
+            let p = scene.camera.unproject(f64::from(x), f64::from(y), z);
+            let (normal, offset) = face_plane(b, &p);
+            (id, p, normal, offset)
+        })
+    };
+    let cos_angle = FLUSH_ANGLE.cos();
+    let mut seams: BTreeMap<(ObjectId, ObjectId), usize> = BTreeMap::new();
+    for y in 0..h {
+        for x in 0..w {
+            let Some((a, pa, na, oa)) = face(x, y) else {
+                continue;
+            };
+            let right = (x + 1 < w).then(|| face(x + 1, y)).flatten();
+            let below = (y + 1 < h).then(|| face(x, y + 1)).flatten();
+            for (b, pb, nb, ob) in [right, below].into_iter().flatten() {
+                if a != b
+                    && na.dot(&nb) >= cos_angle
+                    && (na.dot(&pb.coords) - oa).abs() <= FLUSH_DISTANCE
+                    && (nb.dot(&pa.coords) - ob).abs() <= FLUSH_DISTANCE
+                {
+                    *seams.entry((a.min(b), a.max(b))).or_default() += 1;
+                }
+            }
+        }
+    }
+    seams
+        .into_iter()
+        .filter(|&(_, n)| n >= FLUSH_SEAM)
+        .map(|(pair, _)| pair)
+        .collect()
+}
+
+/// The outward normal and offset (`normal . x = offset`) of the face of `b` that `p`, a point
+/// on its surface, lies on: the axis along which `p` reaches furthest towards the box's side.
+fn face_plane(b: &OrientedBox, p: &Point3<f64>) -> (Vector3<f64>, f64) {
+    let rotation = b.rotation.to_rotation_matrix();
+    let local = rotation.inverse() * (p - b.center);
+    let reach = |k: usize| local[k].abs() - b.size[k] / 2.0;
+    let axis = (0..3)
+        .max_by(|&i, &j| reach(i).total_cmp(&reach(j)))
+        .unwrap_or(0);
+    let normal = rotation * (Vector3::ith(axis, 1.0) * local[axis].signum());
+    (normal, normal.dot(&b.center.coords) + b.size[axis] / 2.0)
 }
 
 #[cfg(test)]
@@ -253,6 +333,25 @@ mod tests {
         let ids: Vec<ObjectId> = visible.as_raw().to_vec();
         assert_eq!(ids, vec![0, 0, 0, 0, 0, 0, 2, 2, 2, 2]);
         assert_eq!(visible_truth(&masks, &depth, 3).get_pixel(0, 0).0[0], 1);
+    }
+
+    #[test]
+    fn stacked_boxes_with_flush_fronts_stand_flush_and_a_step_back_does_not() {
+        let column = crate::testing::column(320, 240);
+        let counted = visible_truth(&column.masks, &column.depth, 50);
+        assert_eq!(flush_pairs(&column, &counted), vec![(1, 2), (2, 3)]);
+        // The middle box stands 5 mm back: depth shows both its seams.
+        let stepped = crate::testing::built(
+            &[
+                (1, [0.165, 0.12, 0.0301], [0.12, 0.08, 0.06]),
+                (2, [0.165, 0.125, 0.0903], [0.12, 0.08, 0.06]),
+                (3, [0.165, 0.12, 0.1505], [0.12, 0.08, 0.06]),
+            ],
+            320,
+            240,
+        );
+        let counted = visible_truth(&stepped.masks, &stepped.depth, 50);
+        assert_eq!(flush_pairs(&stepped, &counted), vec![]);
     }
 
     #[test]
