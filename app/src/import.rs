@@ -337,8 +337,9 @@ fn evaluation_scene(seed: u64, k: usize) -> Result<scene::Scene> {
     Ok(synth::generate(&opts)?)
 }
 
-/// One scored scene, as `--save-worst` and the JSON's `worst` list give it.
-struct WorstScene {
+/// One scored scene; the lowest-scoring ones are what `--save-worst` and the JSON's `worst`
+/// list give.
+struct ScoredScene {
     mean_iou: f64,
     scene: usize,
     objects: usize,
@@ -374,7 +375,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let mut centre = Vec::new();
     let mut angle = Vec::new();
     let mut classes: BTreeMap<(&'static str, &'static str), usize> = BTreeMap::new();
-    let mut worst: Vec<WorstScene> = Vec::new();
+    let mut worst: Vec<ScoredScene> = Vec::new();
     // Scenes where objects were joined (too few found) or split (too many): which way the
     // count goes wrong says which parameters to turn.
     let (mut too_few, mut too_many) = (0usize, 0usize);
@@ -397,7 +398,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         e.0 += 1;
         e.1 += iou;
         e.2 += usize::from(s.masks.count_right());
-        worst.push(WorstScene {
+        worst.push(ScoredScene {
             mean_iou: iou,
             scene: k,
             objects: s.masks.matches.len(),

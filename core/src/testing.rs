@@ -42,15 +42,14 @@ pub fn built_turned(shelf: Shelf, boxes: &[TurnedBox], width: u32, height: u32) 
     build_scene(&spec, &opts).expect("test scenes build")
 }
 
+/// The boxes of [`column`] as (id, centre, size): 1 at the bottom, 3 on top, fronts flush.
+pub const COLUMN: [(ObjectId, [f64; 3], [f64; 3]); 3] = [
+    (1, [0.165, 0.12, 0.0301], [0.12, 0.08, 0.06]),
+    (2, [0.165, 0.12, 0.0903], [0.12, 0.08, 0.06]),
+    (3, [0.165, 0.12, 0.1505], [0.12, 0.08, 0.06]),
+];
+
 /// Three boxes stacked in a column: 1 at the bottom, 3 on top.
 pub fn column(width: u32, height: u32) -> Scene {
-    built(
-        &[
-            (1, [0.165, 0.12, 0.0301], [0.12, 0.08, 0.06]),
-            (2, [0.165, 0.12, 0.0903], [0.12, 0.08, 0.06]),
-            (3, [0.165, 0.12, 0.1505], [0.12, 0.08, 0.06]),
-        ],
-        width,
-        height,
-    )
+    built(&COLUMN, width, height)
 }

@@ -213,6 +213,10 @@ pub fn score_scene(scene: &Scene, params: &SegmentParams) -> SceneScores {
     }
 }
 
+/// What a pixel shows of an object: its id, the point, and the plane (normal, offset) of the
+/// face the point lies on.
+type SeenFace = (ObjectId, Point3<f64>, Vector3<f64>, f64);
+
 /// Two faces count as one plane when their normals are this close (radians)...
 const FLUSH_ANGLE: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// ...and each one's points along the border lie this close to the other's plane (metres):
@@ -236,33 +240,38 @@ pub fn flush_pairs(scene: &Scene, counted: &LabelImage) -> Vec<(ObjectId, Object
     if depth.dimensions() != (w, h) {
         return Vec::new();
     }
-    let face = |x: u32, y: u32| -> Option<(ObjectId, Point3<f64>, Vector3<f64>, f64)> {
-        let id = counted.get_pixel(x, y).0[0];
-        let z = f64::from(depth.get_pixel(x, y).0[0]);
-        let b = by_id.get(&id)?;
-        (z > 0.0).then(|| {
-            let p = scene.camera.unproject(f64::from(x), f64::from(y), z);
-            let (normal, offset) = face_plane(b, &p);
-            (id, p, normal, offset)
+    // Each pixel's object, point and face plane, once: every pixel is judged against its right
+    // and lower neighbours.
+    let faces: Vec<Option<SeenFace>> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let id = counted.get_pixel(x, y).0[0];
+            let z = f64::from(depth.get_pixel(x, y).0[0]);
+            let b = by_id.get(&id)?;
+            (z > 0.0).then(|| {
+                let p = scene.camera.unproject(f64::from(x), f64::from(y), z);
+                let (normal, offset) = face_plane(b, &p);
+                (id, p, normal, offset)
+            })
         })
-    };
+        .collect();
+    let (w, h) = (w as usize, h as usize);
     let cos_angle = FLUSH_ANGLE.cos();
     let mut seams: BTreeMap<(ObjectId, ObjectId), usize> = BTreeMap::new();
-    for y in 0..h {
-        for x in 0..w {
-            let Some((a, pa, na, oa)) = face(x, y) else {
-                continue;
-            };
-            let right = (x + 1 < w).then(|| face(x + 1, y)).flatten();
-            let below = (y + 1 < h).then(|| face(x, y + 1)).flatten();
-            for (b, pb, nb, ob) in [right, below].into_iter().flatten() {
-                if a != b
-                    && na.dot(&nb) >= cos_angle
-                    && (na.dot(&pb.coords) - oa).abs() <= FLUSH_DISTANCE
-                    && (nb.dot(&pa.coords) - ob).abs() <= FLUSH_DISTANCE
-                {
-                    *seams.entry((a.min(b), a.max(b))).or_default() += 1;
-                }
+    for (i, here) in faces.iter().enumerate() {
+        let Some((a, pa, na, oa)) = here else {
+            continue;
+        };
+        let (x, y) = (i % w, i / w);
+        let right = (x + 1 < w).then(|| faces[i + 1]).flatten();
+        let below = (y + 1 < h).then(|| faces[i + w]).flatten();
+        for (b, pb, nb, ob) in [right, below].into_iter().flatten() {
+            if *a != b
+                && na.dot(&nb) >= cos_angle
+                && (na.dot(&pb.coords) - oa).abs() <= FLUSH_DISTANCE
+                && (nb.dot(&pa.coords) - ob).abs() <= FLUSH_DISTANCE
+            {
+                *seams.entry((*a.min(&b), *a.max(&b))).or_default() += 1;
             }
         }
     }
@@ -341,15 +350,9 @@ mod tests {
         let counted = visible_truth(&column.masks, &column.depth, 50);
         assert_eq!(flush_pairs(&column, &counted), vec![(1, 2), (2, 3)]);
         // The middle box stands 5 mm back: depth shows both its seams.
-        let stepped = crate::testing::built(
-            &[
-                (1, [0.165, 0.12, 0.0301], [0.12, 0.08, 0.06]),
-                (2, [0.165, 0.125, 0.0903], [0.12, 0.08, 0.06]),
-                (3, [0.165, 0.12, 0.1505], [0.12, 0.08, 0.06]),
-            ],
-            320,
-            240,
-        );
+        let mut boxes = crate::testing::COLUMN;
+        boxes[1].1[1] += 0.005;
+        let stepped = crate::testing::built(&boxes, 320, 240);
         let counted = visible_truth(&stepped.masks, &stepped.depth, 50);
         assert_eq!(flush_pairs(&stepped, &counted), vec![]);
     }
