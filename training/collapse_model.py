@@ -122,5 +122,36 @@ def focal_loss(logits: torch.Tensor, label: torch.Tensor, alpha1: float = 0.25,
     return (-alpha * (1.0 - y) ** gamma * log_y).mean()
 
 
+def focal_loss_prob(prob: torch.Tensor, label: torch.Tensor, weight: torch.Tensor,
+                    alpha1: float = 0.25, alpha0: float = 0.75,
+                    gamma: float = 2.0) -> torch.Tensor:
+    """Eq. 1 on probabilities rather than logits, for the per-object means (`object_pooled`):
+    summed over the pixels where `weight` is 1 and divided by all pixels, so that it is on the
+    scale of `focal_loss`."""
+    prob = prob.clamp(1e-6, 1.0 - 1e-6)
+    positive = label > 0.5
+    y = torch.where(positive, prob, 1.0 - prob)
+    alpha = torch.where(positive, torch.full_like(y, alpha1), torch.full_like(y, alpha0))
+    return (-alpha * (1.0 - y) ** gamma * y.log() * weight).sum() / weight.numel()
+
+
+def object_pooled(prob: torch.Tensor, instances: torch.Tensor,
+                  target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each pixel given the mean of `prob` over its object, as Cairn's predictor answers
+    (input.rs, `per_object_mean`), and a 0/1 weight that is 1 on the objects other than the
+    target. All tensors (N, 1, S, S); `instances` holds object ids."""
+    n = prob.shape[0]
+    ids = instances.long()
+    groups = int(ids.max()) + 1
+    flat = (ids + torch.arange(n, device=ids.device).view(n, 1, 1, 1) * groups).view(-1)
+    sums = torch.zeros(n * groups, device=prob.device, dtype=prob.dtype)
+    sums.index_add_(0, flat, prob.reshape(-1))
+    counts = torch.zeros(n * groups, device=prob.device, dtype=prob.dtype)
+    counts.index_add_(0, flat, torch.ones_like(prob).reshape(-1))
+    pooled = (sums / counts.clamp(min=1.0))[flat].view_as(prob)
+    weight = ((ids > 0) & (target < 0.5)).to(prob.dtype)
+    return pooled, weight
+
+
 def parameters(net: nn.Module) -> int:
     return sum(p.numel() for p in net.parameters())

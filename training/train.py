@@ -24,7 +24,8 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from collapse_data import Split, load_split, normalise_depth  # noqa: E402
-from collapse_model import CollapseNet, focal_loss, parameters  # noqa: E402
+from collapse_model import (  # noqa: E402
+    CollapseNet, focal_loss, focal_loss_prob, object_pooled, parameters)
 
 log = logging.getLogger("train")
 
@@ -41,7 +42,7 @@ def shifted(images: np.ndarray, dy: int, dx: int) -> np.ndarray:
 
 def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | None, device,
           shift: tuple[int, int] = (0, 0)):
-    """Tensors (N, 1, S, S) for depth, target and label; `flip` mirrors chosen samples left to
+    """Tensors (N, 1, S, S) for depth, target, label and instance ids; `flip` mirrors chosen samples left to
     right, which keeps gravity where it is and so keeps every label valid. `shift` moves the
     whole batch by (dy, dx) pixels: the shelf's crop frames a cell's scenes the same way every
     time, and without it the network can learn where in that frame things stand rather than
@@ -49,15 +50,17 @@ def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | N
     d = depth[split.scene_of[idx]]
     t = split.target[idx].astype(np.float32)
     y = split.label[idx].astype(np.float32)
+    has_ids = split.instances.ndim == 3
+    ids = (split.instances[split.scene_of[idx]].astype(np.int64) if has_ids
+           else np.zeros_like(y, dtype=np.int64))
     if flip is not None and flip.any():
-        d, t, y = d.copy(), t.copy(), y.copy()
-        d[flip] = d[flip][:, :, ::-1]
-        t[flip] = t[flip][:, :, ::-1]
-        y[flip] = y[flip][:, :, ::-1]
+        d, t, y, ids = d.copy(), t.copy(), y.copy(), ids.copy()
+        for a in (d, t, y, ids):
+            a[flip] = a[flip][:, :, ::-1]
     if shift != (0, 0):
-        d, t, y = (shifted(a, *shift) for a in (d, t, y))
+        d, t, y, ids = (shifted(a, *shift) for a in (d, t, y, ids))
     as_t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).unsqueeze(1).to(device)  # noqa: E731
-    return as_t(d), as_t(t), as_t(y)
+    return as_t(d), as_t(t), as_t(y), as_t(ids)
 
 
 class Counts:
@@ -84,19 +87,41 @@ class Counts:
         }
 
 
+# Raw thresholds at which the per-object answer is scored; export.py calibrates more finely.
+OBJECT_THRESHOLDS = [round(0.15 + 0.05 * i, 2) for i in range(10)]
+
+
 @torch.no_grad()
-def evaluate(net, split: Split, depth: np.ndarray, device, batch_size=64) -> dict:
+def evaluate(net, split: Split, depth: np.ndarray, device, object_loss: float = 0.0,
+             batch_size=64) -> dict:
+    """Pixel metrics at 0.5 and the loss trained on (with its per-object term when
+    `object_loss` weighs one in); and, where the split has instance masks, the IoU of
+    the per-object answer (what Cairn's predictor gives) at the best of OBJECT_THRESHOLDS."""
     net.eval()
     counts = Counts()
+    by_threshold = {th: Counts() for th in OBJECT_THRESHOLDS}
     loss_sum = 0.0
     for start in range(0, len(split), batch_size):
         idx = np.arange(start, min(start + batch_size, len(split)))
-        d, t, y = batch(split, depth, idx, None, device)
+        d, t, y, ids = batch(split, depth, idx, None, device)
         logits = net(d, t)
-        loss_sum += float(focal_loss(logits, y)) * len(idx)
-        counts.add(torch.sigmoid(logits), y, t)
+        prob = torch.sigmoid(logits)
+        loss = focal_loss(logits, y)
+        counts.add(prob, y, t)
+        if split.instances.ndim == 3:
+            pooled, weight = object_pooled(prob, ids, t)
+            if object_loss:
+                loss = loss + object_loss * focal_loss_prob(pooled, y, weight)
+            for th, c in by_threshold.items():
+                c.add(pooled * weight, y, t, th)
+        loss_sum += float(loss) * len(idx)
     out = counts.metrics()
     out["loss"] = loss_sum / len(split)
+    if split.instances.ndim == 3:
+        th, best = max(((th, c.metrics()) for th, c in by_threshold.items()),
+                       key=lambda tc: tc[1]["iou"])
+        out["object_iou"] = best["iou"]
+        out["object_threshold"] = th
     return out
 
 
@@ -120,6 +145,11 @@ def main() -> None:
     p.add_argument("--width", type=float, default=1.0,
                    help="scale every layer's width by this (1: the shipped size); the cost "
                         "per heatmap grows about with its square")
+    p.add_argument("--object-loss", type=float, default=0.0,
+                   help="add this weight times eq. 1 on the per-object mean probabilities, "
+                        "the answer Cairn's predictor gives (0: pixels only)")
+    p.add_argument("--init", help="start from this checkpoint's weights (a fresh optimiser "
+                                  "and schedule), e.g. to fine-tune a trained model")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all cores)")
     p.add_argument("--device", default="cpu", help="cpu, or cuda when there is a GPU")
@@ -150,6 +180,13 @@ def main() -> None:
              time.time() - t0)
 
     net = CollapseNet(args.width).to(device)
+    resuming = args.resume and os.path.exists(os.path.join(args.work, "checkpoint.pt"))
+    if args.init and not resuming:
+        net.load_state_dict(torch.load(args.init, map_location=device,
+                                       weights_only=False)["model"])
+        log.info("weights from %s", args.init)
+    if args.object_loss and train.instances.ndim != 3:
+        sys.exit(f"{args.data}: --object-loss needs the instance masks, and the dataset has none")
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches = (len(train) + args.batch - 1) // args.batch
     if args.schedule == "cosine":
@@ -202,10 +239,14 @@ def main() -> None:
         epoch_start = tick = time.time()
         for b in range(batches):
             idx = order[b * args.batch:(b + 1) * args.batch]
-            d, t, y = batch(train, train_depth, idx, flips[idx], device,
-                            (int(shifts[b, 0]), int(shifts[b, 1])))
+            d, t, y, ids = batch(train, train_depth, idx, flips[idx], device,
+                                 (int(shifts[b, 0]), int(shifts[b, 1])))
             opt.zero_grad(set_to_none=True)
-            loss = focal_loss(net(d, t), y)
+            logits = net(d, t)
+            loss = focal_loss(logits, y)
+            if args.object_loss:
+                pooled, weight = object_pooled(torch.sigmoid(logits), ids, t)
+                loss = loss + args.object_loss * focal_loss_prob(pooled, y, weight)
             loss.backward()
             opt.step()
             if args.schedule == "cosine":
@@ -216,7 +257,7 @@ def main() -> None:
                 log.info("epoch %d: %d/%d samples, loss %.5f, %.0f samples/s", epoch, seen,
                          len(order), loss_sum / seen, seen / (time.time() - epoch_start))
                 tick = time.time()
-        val_metrics = evaluate(net, val, val_depth, device)
+        val_metrics = evaluate(net, val, val_depth, device, args.object_loss)
         row = {"epoch": epoch, "lr": lr_at_start, "train_loss": loss_sum / seen,
                **{f"val_{k}": v for k, v in val_metrics.items()}}
         if args.schedule == "plateau":
@@ -237,8 +278,10 @@ def main() -> None:
         with open(os.path.join(args.work, "history.json"), "w") as f:
             json.dump(state["history"], f, indent=1)
         log.info("epoch %d done: train loss %.5f, val loss %.5f, val IoU %.3f, pixel acc %.4f, "
-                 "precision %.3f%s", epoch, row["train_loss"], val_metrics["loss"],
-                 val_metrics["iou"], val_metrics["pixel_accuracy"], val_metrics["precision"],
+                 "precision %.3f, per-object IoU %.3f at %.2f%s", epoch, row["train_loss"],
+                 val_metrics["loss"], val_metrics["iou"], val_metrics["pixel_accuracy"],
+                 val_metrics["precision"], val_metrics.get("object_iou", float("nan")),
+                 val_metrics.get("object_threshold", float("nan")),
                  " (best)" if state["best_epoch"] == epoch else "")
         if args.max_minutes and time.time() - started > args.max_minutes * 60:
             log.info("time limit reached; --resume carries on")
