@@ -42,11 +42,11 @@ def shifted(images: np.ndarray, dy: int, dx: int) -> np.ndarray:
 
 def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | None, device,
           shift: tuple[int, int] = (0, 0)):
-    """Tensors (N, 1, S, S) for depth, target, label and instance ids; `flip` mirrors chosen samples left to
-    right, which keeps gravity where it is and so keeps every label valid. `shift` moves the
-    whole batch by (dy, dx) pixels: the shelf's crop frames a cell's scenes the same way every
-    time, and without it the network can learn where in that frame things stand rather than
-    what stands on what."""
+    """Tensors (N, 1, S, S) for depth, target, label and instance ids; `flip` mirrors chosen
+    samples left to right, which keeps gravity where it is and so keeps every label valid.
+    `shift` moves the whole batch by (dy, dx) pixels: the shelf's crop frames a cell's scenes
+    the same way every time, and without it the network can learn where in that frame things
+    stand rather than what stands on what."""
     d = depth[split.scene_of[idx]]
     t = split.target[idx].astype(np.float32)
     y = split.label[idx].astype(np.float32)
