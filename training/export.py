@@ -152,6 +152,13 @@ def main() -> None:
     # Checkpoints from before --schedule existed were all trained on the plateau schedule.
     schedule = train_args.get("schedule", "plateau")
     data_name = os.path.basename(os.path.normpath(args.data))
+    loss = "focal, alpha_1 = 0.25, alpha_0 = 0.75, gamma = 2 (paper 000 eq. 1)"
+    object_loss = train_args.get("object_loss", 0.0)
+    if object_loss:
+        loss += f", plus {object_loss} times the same on the per-object mean probabilities"
+    # A fine-tuned run starts from another run's weights, which its own commands do not make.
+    init = train_args.get("init")
+    init_flag = f" --init {init}" if init else ""
     card = {
         "format": "cairn-collapse-model/1",
         "model": os.path.basename(args.out),
@@ -195,8 +202,9 @@ def main() -> None:
             "generator": manifest["generator"],
         },
         "training": {
-            "loss": "focal, alpha_1 = 0.25, alpha_0 = 0.75, gamma = 2 (paper 000 eq. 1)",
+            "loss": loss,
             "optimizer": "Adam",
+            "initial_weights": init or "random (seeded)",
             "width": width,
             "lr": train_args["lr"],
             "schedule": schedule,
@@ -217,8 +225,9 @@ def main() -> None:
             "threshold": args.threshold,
             "validation": validation,
             "test": test,
-            "during_training": "validation loss and metrics at the raw 0.5, per pixel, are in "
-                               "training.history",
+            "during_training": "validation loss and metrics at the raw 0.5, per pixel, and "
+                               "the per-object IoU at the best raw threshold of a coarse "
+                               "grid, are in training.history",
         },
         "reproduce": [
             f"cairn dataset --out {data_name} --count {manifest['count']} "
@@ -229,7 +238,8 @@ def main() -> None:
             f" --patience {train_args['patience']} --epochs {train_args['epochs']}"
             f" --schedule {schedule}"
             f" --lr-factor {train_args.get('lr_factor', 0.3)}"
-            f" --shift {train_args.get('shift', 0)} --width {width}",
+            f" --shift {train_args.get('shift', 0)} --width {width}"
+            f"{f' --object-loss {object_loss}' if object_loss else ''}{init_flag}",
             f"python training/export.py --data {data_name} --work run --out {args.out}",
         ],
     }
