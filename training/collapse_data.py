@@ -54,6 +54,10 @@ class Split:
     label: np.ndarray  # (samples, S, S) uint8 0/1
     arrangement: np.ndarray  # (samples,) str
 
+    @property
+    def has_instances(self) -> bool:
+        return self.instances.ndim == 3
+
     def __len__(self) -> int:
         return len(self.scene_of)
 
@@ -107,7 +111,8 @@ def load_split(root: str, split: str, cache: bool = True) -> Split:
     depth = np.stack(
         [np.asarray(Image.open(os.path.join(root, f)), dtype=np.uint16) for f in depth_files]
     )
-    # Training needs no instance masks; scoring as the predictor answers does.
+    # Plain training needs no instance masks; the per-object loss and scoring as the predictor
+    # answers do.
     if all(masks_files):
         instances = np.stack(
             [np.asarray(Image.open(os.path.join(root, f)), dtype=np.uint16) for f in masks_files]

@@ -50,8 +50,7 @@ def batch(split: Split, depth: np.ndarray, idx: np.ndarray, flip: np.ndarray | N
     d = depth[split.scene_of[idx]]
     t = split.target[idx].astype(np.float32)
     y = split.label[idx].astype(np.float32)
-    has_ids = split.instances.ndim == 3
-    ids = (split.instances[split.scene_of[idx]].astype(np.int64) if has_ids
+    ids = (split.instances[split.scene_of[idx]].astype(np.int64) if split.has_instances
            else np.zeros_like(y, dtype=np.int64))
     if flip is not None and flip.any():
         d, t, y, ids = d.copy(), t.copy(), y.copy(), ids.copy()
@@ -108,7 +107,7 @@ def evaluate(net, split: Split, depth: np.ndarray, device, object_loss: float = 
         prob = torch.sigmoid(logits)
         loss = focal_loss(logits, y)
         counts.add(prob, y, t)
-        if split.instances.ndim == 3:
+        if split.has_instances:
             pooled, weight = object_pooled(prob, ids, t)
             if object_loss:
                 loss = loss + object_loss * focal_loss_prob(pooled, y, weight)
@@ -117,7 +116,7 @@ def evaluate(net, split: Split, depth: np.ndarray, device, object_loss: float = 
         loss_sum += float(loss) * len(idx)
     out = counts.metrics()
     out["loss"] = loss_sum / len(split)
-    if split.instances.ndim == 3:
+    if split.has_instances:
         th, best = max(((th, c.metrics()) for th, c in by_threshold.items()),
                        key=lambda tc: tc[1]["iou"])
         out["object_iou"] = best["iou"]
@@ -185,7 +184,7 @@ def main() -> None:
         net.load_state_dict(torch.load(args.init, map_location=device,
                                        weights_only=False)["model"])
         log.info("weights from %s", args.init)
-    if args.object_loss and train.instances.ndim != 3:
+    if args.object_loss and not train.has_instances:
         sys.exit(f"{args.data}: --object-loss needs the instance masks, and the dataset has none")
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches = (len(train) + args.batch - 1) // args.batch
