@@ -15,7 +15,7 @@ use cairn_core::perception::evaluate::{as_imported, score_scene};
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
 use cairn_core::plan::replenish::ArrangementClass;
-use cairn_core::render::NoiseModel;
+use cairn_core::render::{NoiseModel, Packaging};
 use cairn_core::scene::{self, Camera, ObjectId, Shelf};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
@@ -302,6 +302,11 @@ pub struct EvalSegmentationArgs {
     /// A segmentation parameter, NAME=VALUE (as for `cairn import`), repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
+    /// How the goods look in the colour image: plain (one flat colour each) or printed (bands,
+    /// logos and text on every face). Depth is the same either way; this matters only where
+    /// segmentation reads colour (`--set colour_jump=...`).
+    #[arg(long, default_value = "plain")]
+    packaging: Packaging,
     /// Print one JSON document.
     #[arg(long)]
     json: bool,
@@ -317,7 +322,7 @@ pub struct EvalSegmentationArgs {
 /// The generated scene `k` of an evaluation: arrangements in the papers' proportions
 /// (shelved : stacked : random = 1 : 1 : 3), every fourth one disorganized, 3 to 8 objects,
 /// rendered with the Kinect-class noise model.
-fn evaluation_scene(seed: u64, k: usize) -> Result<scene::Scene> {
+fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::Scene> {
     let arrangement = match k % 5 {
         0 => Arrangement::Shelved,
         1 => Arrangement::Stacked,
@@ -331,6 +336,7 @@ fn evaluation_scene(seed: u64, k: usize) -> Result<scene::Scene> {
         disorganized: arrangement != Arrangement::Random && k % 4 == 3,
         build: BuildOptions {
             noise: Some(NoiseModel::kinect(scene_seed)),
+            packaging,
             ..BuildOptions::default()
         },
     };
@@ -356,7 +362,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let results: Vec<_> = (0..args.scenes)
         .into_par_iter()
         .map(|k| {
-            let scene = evaluation_scene(args.seed, k);
+            let scene = evaluation_scene(args.seed, k, args.packaging);
             bar.inc(1);
             scene.map(|s| {
                 let arrangement = s
@@ -416,7 +422,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     worst.sort_by(|a, b| a.mean_iou.total_cmp(&b.mean_iou));
     if let Some(dir) = &args.save_worst {
         for k in worst.iter().take(args.worst).map(|w| w.scene) {
-            let scene = evaluation_scene(args.seed, k)?;
+            let scene = evaluation_scene(args.seed, k, args.packaging)?;
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
                 .with_context(|| format!("cannot write {}", truth_dir.display()))?;
@@ -459,6 +465,10 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "scenes": args.scenes,
         "objects": objects,
         "method": params.method.name(),
+        "packaging": match args.packaging {
+            Packaging::Plain => "plain",
+            Packaging::Printed => "printed",
+        },
         "mean_iou": iou_sum / n,
         "count_accuracy": right as f64 / n,
         "scenes_too_few": too_few,
@@ -575,7 +585,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         Some(p) if p.is_dir() => p.join(scene::format::DEPTH_FILE),
         Some(p) => p.clone(),
         None => {
-            let scene = evaluation_scene(7, 2)?;
+            let scene = evaluation_scene(7, 2, Packaging::Plain)?;
             scene::save(&scene, dir.path())?;
             dir.path().join(scene::format::DEPTH_FILE)
         }

@@ -116,6 +116,32 @@ pub struct Rendering {
     pub rgb: RgbImage,
 }
 
+/// How the goods' faces look in the colour image (depth and masks do not change).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Packaging {
+    /// One flat colour per object: every colour edge is an object's edge.
+    #[default]
+    Plain,
+    /// Printed packaging: over the object's own colour each face carries a band across it, a
+    /// round logo and lines of dark text, as retail goods do, so colour edges also run inside
+    /// faces, some of them straight across a whole face like the seam between two boxes.
+    Printed,
+}
+
+impl std::str::FromStr for Packaging {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "plain" => Ok(Self::Plain),
+            "printed" => Ok(Self::Printed),
+            other => Err(format!(
+                "unknown packaging '{other}' (expected plain or printed)"
+            )),
+        }
+    }
+}
+
 /// A planar quad with what the renderer needs to shade it.
 struct Quad {
     corners: [Point3<f64>; 4],
@@ -123,26 +149,122 @@ struct Quad {
     colour: [f64; 3],
     /// Cull faces turned away from the camera (closed boxes); the shelf's walls are open.
     cull: bool,
+    print: Option<Print>,
+}
+
+/// What is printed on one face, in metres from its first corner: `s` along the edge to the
+/// second corner, `t` along the edge to the fourth.
+#[derive(Debug, Clone, PartialEq)]
+struct Print {
+    /// A band across the whole face, between two values of t.
+    band: (std::ops::Range<f64>, [f64; 3]),
+    /// A disc: centre (s, t) and radius.
+    logo: ((f64, f64), f64, [f64; 3]),
+    /// Lines of text, as dark rectangles: a range of s and one of t each.
+    text: Vec<(std::ops::Range<f64>, std::ops::Range<f64>)>,
+}
+
+impl Print {
+    /// A face's print, drawn from the object's id and the face's index so that a scene renders
+    /// the same every time.
+    fn draw(id: ObjectId, face: usize, (width, height): (f64, f64)) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x9817_ED00 ^ (u64::from(id) << 8) ^ face as u64);
+        let hue = |rng: &mut ChaCha8Rng| rng.random_range(0.0..360.0);
+        let band_height = height * rng.random_range(0.15..0.35);
+        let band_start = rng.random_range(0.0..(height - band_height).max(1e-9));
+        // Light bands (white-ish labels) and saturated ones both occur.
+        let band_colour = if rng.random_bool(0.4) {
+            [0.93, 0.93, 0.90]
+        } else {
+            hsv_to_rgb(hue(&mut rng), 0.7, 0.9)
+        };
+        let radius = width.min(height) * rng.random_range(0.12..0.3);
+        let centre = (
+            rng.random_range(radius..(width - radius).max(radius + 1e-9)),
+            rng.random_range(radius..(height - radius).max(radius + 1e-9)),
+        );
+        let logo = (centre, radius, hsv_to_rgb(hue(&mut rng), 0.8, 0.85));
+        let lines = rng.random_range(2..6);
+        let line_height = 0.006;
+        let text = (0..lines)
+            .map(|k| {
+                let s0 = width * rng.random_range(0.08..0.3);
+                let s1 = (s0 + width * rng.random_range(0.2..0.6)).min(width * 0.95);
+                let t0 = height * 0.08 + f64::from(k) * 2.2 * line_height;
+                (s0..s1, t0..t0 + line_height)
+            })
+            .collect();
+        Self {
+            band: (band_start..band_start + band_height, band_colour),
+            logo,
+            text,
+        }
+    }
+
+    /// Colour at face coordinates (s, t); the object's own colour where nothing is printed.
+    fn colour_at(&self, s: f64, t: f64, base: [f64; 3]) -> [f64; 3] {
+        const INK: [f64; 3] = [0.12, 0.12, 0.14];
+        if self
+            .text
+            .iter()
+            .any(|(along, across)| along.contains(&s) && across.contains(&t))
+        {
+            return INK;
+        }
+        let ((cs, ct), radius, logo) = self.logo;
+        if (s - cs).hypot(t - ct) < radius {
+            return logo;
+        }
+        let (across, band) = &self.band;
+        if across.contains(&t) {
+            return *band;
+        }
+        base
+    }
 }
 
 /// Renders boxes (with their ids) inside a shelf. The shelf's floor, back wall, side walls and top
 /// show in depth and colour with id 0.
 pub fn render(camera: &Camera, shelf: &Shelf, boxes: &[(ObjectId, OrientedBox)]) -> Rendering {
+    render_packaged(camera, shelf, boxes, Packaging::Plain)
+}
+
+/// [`render`] with the goods' faces coloured as `packaging` says.
+pub fn render_packaged(
+    camera: &Camera,
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    packaging: Packaging,
+) -> Rendering {
     let mut target = Target::new(camera.width, camera.height);
-    for quad in shelf_quads(shelf).iter().chain(&box_quads(boxes)) {
+    for quad in shelf_quads(shelf)
+        .iter()
+        .chain(&box_quads(boxes, packaging))
+    {
         draw_quad(&mut target, camera, quad);
     }
     target.finish()
 }
 
-/// Renders and then applies a noise model to the depth image.
+/// Renders and then applies a noise model to the depth and colour images.
 pub fn render_noisy(
     camera: &Camera,
     shelf: &Shelf,
     boxes: &[(ObjectId, OrientedBox)],
     noise: Option<&NoiseModel>,
 ) -> Rendering {
-    let mut r = render(camera, shelf, boxes);
+    render_noisy_packaged(camera, shelf, boxes, noise, Packaging::Plain)
+}
+
+/// [`render_noisy`] with the goods' faces coloured as `packaging` says.
+pub fn render_noisy_packaged(
+    camera: &Camera,
+    shelf: &Shelf,
+    boxes: &[(ObjectId, OrientedBox)],
+    noise: Option<&NoiseModel>,
+    packaging: Packaging,
+) -> Rendering {
+    let mut r = render_packaged(camera, shelf, boxes, packaging);
     if let Some(n) = noise {
         n.apply(&mut r.depth);
         n.apply_colour(&mut r.rgb);
@@ -171,7 +293,7 @@ fn hsv_to_rgb(h: f64, s: f64, v: f64) -> [f64; 3] {
     [r + m, g + m, b + m]
 }
 
-fn box_quads(boxes: &[(ObjectId, OrientedBox)]) -> Vec<Quad> {
+fn box_quads(boxes: &[(ObjectId, OrientedBox)], packaging: Packaging) -> Vec<Quad> {
     // Corner index bits: 1 = +x, 2 = +y, 4 = +z (see OrientedBox::corners). Each face is listed
     // so that (c1 - c0) x (c2 - c0) points out of the box.
     const FACES: [[usize; 4]; 6] = [
@@ -185,12 +307,19 @@ fn box_quads(boxes: &[(ObjectId, OrientedBox)]) -> Vec<Quad> {
     let mut quads = Vec::with_capacity(boxes.len() * 6);
     for (id, b) in boxes {
         let c = b.corners();
-        for face in FACES {
+        for (index, face) in FACES.iter().enumerate() {
+            let corners = face.map(|i| c[i]);
+            let colour = object_colour(*id);
+            let size = (
+                (corners[1] - corners[0]).norm(),
+                (corners[3] - corners[0]).norm(),
+            );
             quads.push(Quad {
-                corners: face.map(|i| c[i]),
+                corners,
                 id: *id,
-                colour: object_colour(*id),
+                colour,
                 cull: true,
+                print: (packaging == Packaging::Printed).then(|| Print::draw(*id, index, size)),
             });
         }
     }
@@ -206,6 +335,7 @@ fn shelf_quads(shelf: &Shelf) -> [Quad; 5] {
         id: 0,
         colour: grey,
         cull: false,
+        print: None,
     };
     [
         wall([
@@ -276,13 +406,57 @@ fn draw_quad(target: &mut Target, camera: &Camera, quad: &Quad) {
     // Lambert shading against a head light, so faces turned away from the camera are darker.
     let view = cam[0].coords.normalize();
     let shade = 0.35 + 0.65 * normal.dot(&view).abs();
-    let colour = quad
-        .colour
-        .map(|c| (c * shade * 255.0).round().clamp(0.0, 255.0) as u8);
+    let paint = Paint {
+        shade,
+        flat: shaded(quad.colour, shade),
+        printed: quad.print.as_ref().map(|print| {
+            let c = &quad.corners;
+            PrintedFace {
+                print,
+                origin: c[0],
+                along_s: (c[1] - c[0]).normalize(),
+                along_t: (c[3] - c[0]).normalize(),
+                base: quad.colour,
+            }
+        }),
+    };
     for tri in [[cam[0], cam[1], cam[2]], [cam[0], cam[2], cam[3]]] {
         for clipped in clip_near(tri) {
-            draw_triangle(target, camera, &clipped, quad.id, colour);
+            draw_triangle(target, camera, &clipped, quad.id, &paint);
         }
+    }
+}
+
+fn shaded(colour: [f64; 3], shade: f64) -> [u8; 3] {
+    colour.map(|c| (c * shade * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
+/// How one quad's pixels are coloured.
+struct Paint<'a> {
+    shade: f64,
+    flat: [u8; 3],
+    printed: Option<PrintedFace<'a>>,
+}
+
+struct PrintedFace<'a> {
+    print: &'a Print,
+    origin: Point3<f64>,
+    along_s: nalgebra::Vector3<f64>,
+    along_t: nalgebra::Vector3<f64>,
+    base: [f64; 3],
+}
+
+impl Paint<'_> {
+    /// The colour at pixel (x, y), where the quad lies at optical-axis depth `z`.
+    fn at(&self, camera: &Camera, x: f64, y: f64, z: f64) -> [u8; 3] {
+        let Some(face) = &self.printed else {
+            return self.flat;
+        };
+        let p = camera.unproject(x, y, z) - face.origin;
+        let colour = face
+            .print
+            .colour_at(p.dot(&face.along_s), p.dot(&face.along_t), face.base);
+        shaded(colour, self.shade)
     }
 }
 
@@ -313,7 +487,7 @@ fn draw_triangle(
     camera: &Camera,
     tri: &[Point3<f64>; 3],
     id: ObjectId,
-    colour: [u8; 3],
+    paint: &Paint,
 ) {
     let mut screen = [(0.0, 0.0); 3];
     for (s, p) in screen.iter_mut().zip(tri) {
@@ -350,12 +524,13 @@ fn draw_triangle(
                 continue;
             }
             // 1/z is affine in screen space, z itself is not.
-            let z = (1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2])) as f32;
+            let z_exact = 1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]);
+            let z = z_exact as f32;
             let i = py as usize * target.width as usize + px as usize;
             if z < target.depth[i] {
                 target.depth[i] = z;
                 target.ids[i] = id;
-                target.rgb[i] = colour;
+                target.rgb[i] = paint.at(camera, x, y, z_exact);
             }
         }
     }
@@ -454,6 +629,64 @@ mod tests {
         let wall = r.depth.get_pixel(320, 150).0[0];
         assert!((wall - 0.68).abs() < 1e-4, "{wall}");
         assert_eq!(r.masks.get_pixel(320, 150).0[0], 0);
+    }
+
+    #[test]
+    fn printed_packaging_prints_inside_faces_and_leaves_depth_alone() {
+        let shelf = Shelf::default();
+        let cam = Camera::default_for(&shelf, 320, 240);
+        let boxes = [
+            (3, cube_at(0.12, 0.1, 0.08, 0.12)),
+            (4, cube_at(0.22, 0.15, 0.2, 0.1)),
+        ];
+        let plain = render(&cam, &shelf, &boxes);
+        let printed = render_packaged(&cam, &shelf, &boxes, Packaging::Printed);
+        assert_eq!(plain.depth, printed.depth);
+        assert_eq!(plain.masks, printed.masks);
+        assert_eq!(
+            printed,
+            render_packaged(&cam, &shelf, &boxes, Packaging::Printed)
+        );
+        let colours = |r: &Rendering, id: ObjectId| {
+            let mut seen = std::collections::BTreeSet::new();
+            for (c, m) in r.rgb.pixels().zip(r.masks.pixels()) {
+                if m.0[0] == id {
+                    seen.insert(c.0);
+                }
+            }
+            seen
+        };
+        for (id, _) in &boxes {
+            // Plain: one colour per visible face (shading differs between faces).
+            assert!(
+                colours(&plain, *id).len() <= 3,
+                "{:?}",
+                colours(&plain, *id)
+            );
+            // Printed: the object's own colour is still there, with band, logo and ink.
+            let printed_colours = colours(&printed, *id);
+            assert!(printed_colours.len() >= 4, "{printed_colours:?}");
+            let own = colours(&plain, *id);
+            assert!(own.iter().any(|c| printed_colours.contains(c)));
+        }
+        // The shelf is never printed on.
+        for ((p, q), m) in plain
+            .rgb
+            .pixels()
+            .zip(printed.rgb.pixels())
+            .zip(plain.masks.pixels())
+        {
+            if m.0[0] == 0 {
+                assert_eq!(p, q);
+            }
+        }
+        assert_eq!("printed".parse::<Packaging>(), Ok(Packaging::Printed));
+        assert!(
+            "glossy"
+                .parse::<Packaging>()
+                .unwrap_err()
+                .contains("glossy")
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use serde_json::json;
 
 use super::boxes::BoxesSpec;
-use crate::render::{NoiseModel, render_noisy};
+use crate::render::{NoiseModel, Packaging, render_noisy_packaged};
 use crate::scene::format::MAX_IMAGE_SIDE;
 use crate::scene::{Camera, Object, ObjectId, OrientedBox, Scene, mask_boxes};
 use crate::sim::PhysicsTwin;
@@ -18,6 +18,8 @@ pub struct BuildOptions {
     pub width: u32,
     pub height: u32,
     pub noise: Option<NoiseModel>,
+    /// How the goods look in the colour image.
+    pub packaging: Packaging,
     pub truth: GroundTruthParams,
 }
 
@@ -43,6 +45,7 @@ impl Default for BuildOptions {
             width: 640,
             height: 480,
             noise: None,
+            packaging: Packaging::Plain,
             truth: GroundTruthParams::default(),
         }
     }
@@ -86,7 +89,13 @@ pub fn build_scene(spec: &BoxesSpec, opts: &BuildOptions) -> Result<Scene, Build
         }
     }
     let camera = Camera::default_for(&spec.shelf, opts.width, opts.height);
-    let view = render_noisy(&camera, &spec.shelf, &boxes, opts.noise.as_ref());
+    let view = render_noisy_packaged(
+        &camera,
+        &spec.shelf,
+        &boxes,
+        opts.noise.as_ref(),
+        opts.packaging,
+    );
     let bboxes = mask_boxes(&view.masks);
     let hidden: Vec<ObjectId> = boxes
         .iter()
