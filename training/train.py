@@ -86,6 +86,17 @@ class Counts:
         }
 
 
+def objective(logits: torch.Tensor, y: torch.Tensor, object_loss: float,
+              pooled: torch.Tensor | None = None,
+              weight: torch.Tensor | None = None) -> torch.Tensor:
+    """The loss trained on: eq. 1 per pixel, plus `object_loss` times eq. 1 on the per-object
+    means (`object_pooled`'s answer, needed only when `object_loss` is not 0)."""
+    loss = focal_loss(logits, y)
+    if object_loss:
+        loss = loss + object_loss * focal_loss_prob(pooled, y, weight)
+    return loss
+
+
 # Raw thresholds at which the per-object answer is scored; export.py calibrates more finely.
 OBJECT_THRESHOLDS = [round(0.15 + 0.05 * i, 2) for i in range(10)]
 
@@ -105,15 +116,13 @@ def evaluate(net, split: Split, depth: np.ndarray, device, object_loss: float = 
         d, t, y, ids = batch(split, depth, idx, None, device)
         logits = net(d, t)
         prob = torch.sigmoid(logits)
-        loss = focal_loss(logits, y)
         counts.add(prob, y, t)
+        pooled = weight = None
         if split.has_instances:
             pooled, weight = object_pooled(prob, ids, t)
-            if object_loss:
-                loss = loss + object_loss * focal_loss_prob(pooled, y, weight)
             for th, c in by_threshold.items():
                 c.add(pooled * weight, y, t, th)
-        loss_sum += float(loss) * len(idx)
+        loss_sum += float(objective(logits, y, object_loss, pooled, weight)) * len(idx)
     out = counts.metrics()
     out["loss"] = loss_sum / len(split)
     if split.has_instances:
@@ -242,10 +251,9 @@ def main() -> None:
                                  (int(shifts[b, 0]), int(shifts[b, 1])))
             opt.zero_grad(set_to_none=True)
             logits = net(d, t)
-            loss = focal_loss(logits, y)
-            if args.object_loss:
-                pooled, weight = object_pooled(torch.sigmoid(logits), ids, t)
-                loss = loss + args.object_loss * focal_loss_prob(pooled, y, weight)
+            pooled, weight = (object_pooled(torch.sigmoid(logits), ids, t) if args.object_loss
+                              else (None, None))
+            loss = objective(logits, y, args.object_loss, pooled, weight)
             loss.backward()
             opt.step()
             if args.schedule == "cosine":
