@@ -465,10 +465,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "scenes": args.scenes,
         "objects": objects,
         "method": params.method.name(),
-        "packaging": match args.packaging {
-            Packaging::Plain => "plain",
-            Packaging::Printed => "printed",
-        },
+        "packaging": args.packaging.name(),
         "mean_iou": iou_sum / n,
         "count_accuracy": right as f64 / n,
         "scenes_too_few": too_few,

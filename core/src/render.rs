@@ -128,17 +128,26 @@ pub enum Packaging {
     Printed,
 }
 
+impl Packaging {
+    pub const ALL: [Packaging; 2] = [Packaging::Plain, Packaging::Printed];
+
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Packaging::Plain => "plain",
+            Packaging::Printed => "printed",
+        }
+    }
+}
+
 impl std::str::FromStr for Packaging {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "plain" => Ok(Self::Plain),
-            "printed" => Ok(Self::Printed),
-            other => Err(format!(
-                "unknown packaging '{other}' (expected plain or printed)"
-            )),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown packaging '{s}' (expected plain or printed)"))
     }
 }
 
