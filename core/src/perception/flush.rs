@@ -584,15 +584,17 @@ fn cut_face(grid: &FaceGrid, params: &SegmentParams) -> Vec<Range> {
 
 /// Cuts objects whose faces are the fronts of boxes standing flush into one object per box.
 /// `faces` gives each pixel's planar patch; coplanar patches of one object are judged together,
-/// as a face cut in two by goods in front is one face.
+/// as a face cut in two by goods in front is one face. Returns the labels of each cut object's
+/// parts.
 pub(super) fn split_flush_faces(
     labels: &mut [u32],
     faces: &[u32],
     frame: &Organized,
     params: &SegmentParams,
-) {
+) -> Vec<Vec<u32>> {
+    let mut cut_parts = Vec::new();
     if params.notch_share <= 0.0 && params.step_depth <= 0.0 {
-        return;
+        return cut_parts;
     }
     let (w, h) = (frame.width, frame.height);
     // Pixels of each patch within each object. Neighbours along a row mostly share their
@@ -684,10 +686,12 @@ pub(super) fn split_flush_faces(
                 labels[i] = part_labels[k];
             }
             reassign_other_faces(labels, faces, object, &part_labels, &group, w, h);
+            cut_parts.push(part_labels);
             // One cut per object: its other groups were judged with the object whole.
             break;
         }
     }
+    cut_parts
 }
 
 /// After a face of `object` was cut, gives each of its other patches to the part it borders

@@ -538,7 +538,8 @@ pub fn segment(
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
     join_occluded(&mut labels, &faces, &frame, params);
     if params.method == Method::RegionGrowing {
-        split_flush_faces(&mut labels, &faces, &frame, params);
+        let cut_parts = split_flush_faces(&mut labels, &faces, &frame, params);
+        join_cut_parts(&mut labels, &faces, &frame, params, &cut_parts);
     }
     let (w, h) = (frame.width as u32, frame.height as u32);
     let mut masks = relabel(&labels, w, h, params.min_object);
@@ -780,18 +781,7 @@ fn region_growing(
         }
         let (ca, na) = (sa.0 / sa.2 as f32, sa.1.normalize());
         let (cb, nb) = (sb.0 / sb.2 as f32, sb.1.normalize());
-        let mut score = convexity(&ca, &na, &cb, &nb, params.parallel);
-        // Two faces of one box meet along the line where their planes cross, so their border
-        // runs that way; a box resting on or standing beside another borders it along a line
-        // that has nothing to do with how their faces turn. A border that runs no way at all
-        // (two patches touching at a corner) is no crease.
-        let crease = na.cross(&nb);
-        let along_crease = line.direction().is_some_and(|direction| {
-            crease.norm() > 0.0 && direction.dot(&crease.normalize()).abs() >= params.edge_alignment
-        });
-        if params.edge_alignment > 0.0 && !along_crease {
-            score = score.min(-1.0);
-        }
+        let score = edge_score(&ca, &na, &cb, &nb, &line, params);
         if score >= params.convexity {
             convex.push((score, a, b));
         }
@@ -802,8 +792,6 @@ fn region_growing(
     // `occluded_distance` of one plane are the exception: they are one face that something in
     // front cut in two.
     convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-    // Each object's faces as (centroid, unit normal).
-    type Face = (Vector3<f32>, Vector3<f32>);
     let mut faces: HashMap<u32, Vec<Face>> = HashMap::new();
     let plane_of = |p: u32| {
         let s = stats[p as usize];
@@ -816,13 +804,7 @@ fn region_growing(
         }
         let face = |r: u32, p: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(p)]);
         let (fa, fb) = (face(ra, a), face(rb, b));
-        let clash = fa.iter().any(|(cx, nx)| {
-            fb.iter().any(|(cy, ny)| {
-                (nx - ny).norm() < params.parallel
-                    && (nx.dot(&(cy - cx)).abs() > params.occluded_distance
-                        || ny.dot(&(cx - cy)).abs() > params.occluded_distance)
-            })
-        });
+        let clash = two_faces_one_way(&fa, &fb, params);
         if clash {
             continue;
         }
@@ -842,6 +824,189 @@ fn region_growing(
         .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
         .collect();
     (objects, faces)
+}
+
+/// The parts of a face cut by [`split_flush_faces`] meet their neighbours afresh, by region
+/// growing's convex-edge test on the pieces each object has of each patch. A box's top could
+/// not join its front while that front was one face with the front of a box standing flush on
+/// it (the object would have had two tops); once the cut parts the fronts, it joins its own.
+/// Parts of one cut never join again, through each other or through a third object.
+fn join_cut_parts(
+    labels: &mut [u32],
+    faces: &[u32],
+    frame: &Organized,
+    params: &SegmentParams,
+    cuts: &[Vec<u32>],
+) {
+    if cuts.is_empty() {
+        return;
+    }
+    let (w, h) = (frame.width, frame.height);
+    let n = w * h;
+    // Pieces: the pixels of one patch within one object, with their point and normal sums
+    // (over pixels that have a normal) and their size.
+    struct Piece {
+        object: u32,
+        points: Vector3<f32>,
+        normals: Vector3<f32>,
+        with_normal: usize,
+        pixels: usize,
+    }
+    let mut index: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut pieces: Vec<Piece> = Vec::new();
+    let mut piece_of = vec![usize::MAX; n];
+    for i in 0..n {
+        if labels[i] == NONE || faces[i] == NONE {
+            continue;
+        }
+        let k = *index.entry((labels[i], faces[i])).or_insert_with(|| {
+            pieces.push(Piece {
+                object: labels[i],
+                points: Vector3::zeros(),
+                normals: Vector3::zeros(),
+                with_normal: 0,
+                pixels: 0,
+            });
+            pieces.len() - 1
+        });
+        piece_of[i] = k;
+        let piece = &mut pieces[k];
+        piece.pixels += 1;
+        if frame.normals[i] != Vector3::zeros() {
+            piece.points += frame.points[i].coords;
+            piece.normals += frame.normals[i];
+            piece.with_normal += 1;
+        }
+    }
+    let cut_of: HashMap<u32, usize> = cuts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, parts)| parts.iter().map(move |&part| (part, k)))
+        .collect();
+    let is_part = |object: u32| cut_of.contains_key(&object);
+    let mut borders: BTreeMap<(usize, usize), BorderLine> = BTreeMap::new();
+    for i in 0..n {
+        let a = piece_of[i];
+        if a == usize::MAX {
+            continue;
+        }
+        for j in forward_neighbours(i, w, h) {
+            let b = piece_of[j];
+            if b == usize::MAX || pieces[a].object == pieces[b].object {
+                continue;
+            }
+            if (is_part(pieces[a].object) || is_part(pieces[b].object))
+                && frame.continuous(i, j, params)
+            {
+                let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
+                borders
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .add(&middle);
+            }
+        }
+    }
+    let face_of = |p: &Piece| -> Option<Face> {
+        (p.pixels >= params.min_patch && p.with_normal > 0)
+            .then(|| (p.points / p.with_normal as f32, p.normals.normalize()))
+    };
+    let mut convex: Vec<(f32, usize, usize)> = borders
+        .iter()
+        .filter(|(_, line)| line.count >= params.min_border)
+        .filter_map(|(&(a, b), line)| {
+            let (ca, na) = face_of(&pieces[a])?;
+            let (cb, nb) = face_of(&pieces[b])?;
+            let score = edge_score(&ca, &na, &cb, &nb, line, params);
+            (score >= params.convexity).then_some((score, a, b))
+        })
+        .collect();
+    if convex.is_empty() {
+        return;
+    }
+    convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    // Objects by dense index, each with its faces.
+    let mut objects: Vec<u32> = pieces.iter().map(|p| p.object).collect();
+    objects.sort_unstable();
+    objects.dedup();
+    let dense = |object: u32| objects.binary_search(&object).expect("a piece's object") as u32;
+    let mut object_faces: Vec<Vec<Face>> = vec![Vec::new(); objects.len()];
+    let mut object_cuts: Vec<Vec<usize>> = objects
+        .iter()
+        .map(|o| cut_of.get(o).copied().into_iter().collect())
+        .collect();
+    for p in &pieces {
+        if let Some(face) = face_of(p) {
+            object_faces[dense(p.object) as usize].push(face);
+        }
+    }
+    let mut uf = UnionFind::new(objects.len());
+    for (_, a, b) in convex {
+        let (ra, rb) = (
+            uf.find(dense(pieces[a].object)),
+            uf.find(dense(pieces[b].object)),
+        );
+        let (ia, ib) = (ra as usize, rb as usize);
+        if ra == rb
+            || object_cuts[ia].iter().any(|k| object_cuts[ib].contains(k))
+            || two_faces_one_way(&object_faces[ia], &object_faces[ib], params)
+        {
+            continue;
+        }
+        uf.union(ra, rb);
+        let mut joined = std::mem::take(&mut object_faces[ia]);
+        joined.append(&mut object_faces[ib]);
+        let mut joined_cuts = std::mem::take(&mut object_cuts[ia]);
+        joined_cuts.append(&mut object_cuts[ib]);
+        let root = uf.find(ra) as usize;
+        object_faces[root] = joined;
+        object_cuts[root] = joined_cuts;
+    }
+    for l in labels.iter_mut().filter(|l| **l != NONE) {
+        if let Ok(k) = objects.binary_search(l) {
+            *l = objects[uf.find(k as u32) as usize];
+        }
+    }
+}
+
+/// A face of an object as (centroid, unit normal).
+type Face = (Vector3<f32>, Vector3<f32>);
+
+/// How convex the edge between two patches is, for joining them into one object: the convexity
+/// of their centroids and normals, or -1 when their border does not run along the line where
+/// their planes cross. Two faces of one box meet along that line; a box resting on or standing
+/// beside another borders it along a line that has nothing to do with how their faces turn. A
+/// border that runs no way at all (two patches touching at a corner) is no crease.
+fn edge_score(
+    ca: &Vector3<f32>,
+    na: &Vector3<f32>,
+    cb: &Vector3<f32>,
+    nb: &Vector3<f32>,
+    border: &BorderLine,
+    params: &SegmentParams,
+) -> f32 {
+    let score = convexity(ca, na, cb, nb, params.parallel);
+    let crease = na.cross(nb);
+    let along_crease = border.direction().is_some_and(|direction| {
+        crease.norm() > 0.0 && direction.dot(&crease.normalize()).abs() >= params.edge_alignment
+    });
+    if params.edge_alignment > 0.0 && !along_crease {
+        score.min(-1.0)
+    } else {
+        score
+    }
+}
+
+/// Whether joining two objects would give the result two parallel faces in different planes.
+/// A box shows each of its faces' directions once; parallel faces within `occluded_distance`
+/// of one plane are one face that something in front cut in two.
+fn two_faces_one_way(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
+    a.iter().any(|(cx, nx)| {
+        b.iter().any(|(cy, ny)| {
+            (nx - ny).norm() < params.parallel
+                && (nx.dot(&(cy - cx)).abs() > params.occluded_distance
+                    || ny.dot(&(cx - cy)).abs() > params.occluded_distance)
+        })
+    })
 }
 
 /// The points along a border between two patches, summed so that borders merge as their
@@ -1579,6 +1744,40 @@ mod tests {
             1,
             "one face without the notch test"
         );
+    }
+
+    #[test]
+    fn a_wide_box_keeps_its_top_when_a_box_stands_flush_on_its_end() {
+        // Both boxes tipped back so that their tops face the camera. Their fronts are one
+        // L-shaped face, which the upper box's top joins first; the lower box's top cannot join
+        // it too (an object with two tops), so it waits until the L is cut.
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 640, 480);
+        let tilt = rotation_from_euler_xyz_degrees([25.0, 0.0, 0.0]);
+        let lower_centre = Point3::new(0.165, 0.14, 0.06);
+        let lower = OrientedBox::new(lower_centre, Vector3::new(0.18, 0.12, 0.04), tilt);
+        // Standing on the lower box's top at its right end, its front in the lower box's.
+        let upper = OrientedBox::new(
+            lower_centre + tilt * Vector3::new(0.055, -0.02, 0.045),
+            Vector3::new(0.07, 0.08, 0.05),
+            tilt,
+        );
+        let view = render_noisy(
+            &camera,
+            &shelf,
+            &[(1, lower), (2, upper)],
+            Some(&NoiseModel::kinect(3)),
+        );
+        let seg = segment(
+            &view.depth,
+            None,
+            &camera,
+            &shelf,
+            &SegmentParams::default(),
+        );
+        let found = super::super::evaluate::match_masks(&view.masks, &seg.masks);
+        assert_eq!(found.predicted, 2, "{found:?}");
+        assert!(found.mean_iou() > 0.9, "{found:?}");
     }
 
     #[test]
