@@ -829,8 +829,8 @@ fn region_growing(
 /// The parts of a face cut by [`split_flush_faces`] meet their neighbours afresh, by region
 /// growing's convex-edge test on the pieces each object has of each patch. A box's top could
 /// not join its front while that front was one face with the front of a box standing flush on
-/// it (the object would have had two tops); once the cut parts the fronts, it joins its own.
-/// Parts of one cut never join again, through each other or through a third object.
+/// it (the object would have had two tops); once the cut separates the fronts, it joins its
+/// own. The parts of one cut never join again, directly or through a third object.
 fn join_cut_parts(
     labels: &mut [u32],
     faces: &[u32],
@@ -924,7 +924,7 @@ fn join_cut_parts(
         return;
     }
     convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-    // Objects by dense index, each with its faces.
+    // Objects by dense index, each with its faces and the cuts its parts came from.
     let mut objects: Vec<u32> = pieces.iter().map(|p| p.object).collect();
     objects.sort_unstable();
     objects.dedup();
@@ -1756,7 +1756,8 @@ mod tests {
         let tilt = rotation_from_euler_xyz_degrees([25.0, 0.0, 0.0]);
         let lower_centre = Point3::new(0.165, 0.14, 0.06);
         let lower = OrientedBox::new(lower_centre, Vector3::new(0.18, 0.12, 0.04), tilt);
-        // Standing on the lower box's top at its right end, its front in the lower box's.
+        // Standing on the lower box's top at its right end, its front flush with the lower
+        // box's.
         let upper = OrientedBox::new(
             lower_centre + tilt * Vector3::new(0.055, -0.02, 0.045),
             Vector3::new(0.07, 0.08, 0.05),
