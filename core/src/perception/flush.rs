@@ -28,8 +28,9 @@ const MIN_FACE_PIXELS: usize = 4000;
 const MIN_PATCH_PIXELS: usize = 100;
 /// Each part of a cut face is at least this long and wide, metres.
 const MIN_PART_SIDE: f64 = 0.03;
-/// The open area a cut must explain, square metres.
-const MIN_NOTCH_AREA: f64 = 6e-4;
+/// The open area a cut must explain, square metres. Goods in front often hide part of a
+/// notch, so the open part of a true one can be small; much less lets wrong cuts through.
+const MIN_NOTCH_AREA: f64 = 4e-4;
 /// Faces further from flat than this (RMS, metres) are not judged for notches.
 const MAX_FACE_RMS: f64 = 0.003;
 /// Faces further from flat than this are not judged at all: two fronts a step apart are

@@ -175,7 +175,7 @@ impl Default for SegmentParams {
             occluded_distance: 0.01,
             occluded_angle: 10f32.to_radians(),
             occluded_stray: 0.035,
-            notch_share: 0.1,
+            notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
             cluster_tolerance: 0.009,
@@ -1795,6 +1795,27 @@ mod tests {
         );
         let seen = found(&scene, &SegmentParams::default());
         assert_eq!(seen.predicted, 2, "{seen:?}");
+        assert!(seen.mean_iou() > 0.9, "{seen:?}");
+    }
+
+    #[test]
+    fn flush_boxes_are_cut_where_goods_in_front_hide_half_the_notch() {
+        // A wide box lies on a narrower one, their fronts flush; the wide one reaches 3 cm
+        // past the other's right end. Low boxes in front hide the lower box's foot and the
+        // lower half of the notch, so the open space the cut explains is a small share of the
+        // face (a generated scene that the cut once missed).
+        let scene = turned_scene_of(
+            &[
+                (1, [0.101, 0.1415, 0.030], [0.12, 0.07, 0.06], 0.0),
+                (2, [0.116, 0.048, 0.0175], [0.09, 0.06, 0.035], 0.0),
+                (3, [0.115, 0.155, 0.0825], [0.15, 0.10, 0.045], 0.0),
+                (4, [0.2157, 0.0629, 0.0175], [0.09, 0.06, 0.035], 28.6),
+            ],
+            640,
+            480,
+        );
+        let seen = found(&scene, &SegmentParams::default());
+        assert_eq!(seen.predicted, 4, "{seen:?}");
         assert!(seen.mean_iou() > 0.9, "{seen:?}");
     }
 
