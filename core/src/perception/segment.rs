@@ -682,21 +682,25 @@ fn region_growing(
     }
 
     // Borders between regions over continuous pixel pairs.
-    let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
-    for i in 0..n {
-        let a = region[i];
-        if a == NONE {
-            continue;
-        }
-        for j in forward_neighbours(i, w, h) {
-            let b = region[j];
-            if b != NONE && b != a && frame.continuous(i, j, params) {
-                let key = (a.min(b), a.max(b));
-                let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
-                borders.entry(key).or_default().add(&middle);
+    let region_borders = |region: &[u32]| {
+        let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
+        for i in 0..n {
+            let a = region[i];
+            if a == NONE {
+                continue;
+            }
+            for j in forward_neighbours(i, w, h) {
+                let b = region[j];
+                if b != NONE && b != a && frame.continuous(i, j, params) {
+                    let key = (a.min(b), a.max(b));
+                    let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
+                    borders.entry(key).or_default().add(&middle);
+                }
             }
         }
-    }
+        borders
+    };
+    let mut borders = region_borders(&region);
     let count = regions.len();
     let mut uf = UnionFind::new(count);
     // Small regions (rounded edges, noise) join the neighbour they share the longest border
@@ -748,6 +752,19 @@ fn region_growing(
     // Patches are the regions after absorption: a face that noise broke into small pieces is
     // one patch now, and is judged by its whole centroid, normal and border.
     let patch: Vec<u32> = (0..count as u32).map(|r| uf.find(r)).collect();
+    // A thread's pixels take the root region of the patch they go to, so the patches stand as
+    // they are and only their borders change.
+    if give_threads_away(
+        &mut region,
+        &patch,
+        &size,
+        w,
+        h,
+        params.sliver_width,
+        params.min_patch,
+    ) {
+        borders = region_borders(&region);
+    }
     let mut stats = vec![(Vector3::<f32>::zeros(), Vector3::<f32>::zeros(), 0usize); count];
     for i in 0..n {
         if region[i] != NONE && frame.normals[i] != Vector3::zeros() {
@@ -1116,6 +1133,18 @@ fn euclidean(frame: &Organized, foreground: &[bool], params: &SegmentParams) -> 
 /// Whether each label is somewhere `width` pixels wide, across and down at once (at some pixel
 /// the label runs `width / 2` pixels on to every side).
 fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32, bool> {
+    let core = core_pixels(labels, w, h, width);
+    let mut solid: HashMap<u32, bool> = HashMap::new();
+    for (i, &l) in labels.iter().enumerate() {
+        if l != NONE {
+            *solid.entry(l).or_default() |= core[i];
+        }
+    }
+    solid
+}
+
+/// Whether each pixel has `width / 2` pixels of its own label on each side, across and down.
+fn core_pixels(labels: &[u32], w: usize, h: usize, width: usize) -> Vec<bool> {
     let reach = (width / 2) as u32;
     let n = w * h;
     // Run lengths of equal labels towards each side, not counting the pixel itself.
@@ -1141,15 +1170,114 @@ fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32
             down[i] = down[i + w] + 1;
         }
     }
-    let mut solid: HashMap<u32, bool> = HashMap::new();
-    for i in 0..n {
-        if labels[i] == NONE {
+    (0..n)
+        .map(|i| labels[i] != NONE && left[i].min(right[i]).min(up[i]).min(down[i]) >= reach)
+        .collect()
+}
+
+/// A thread is a piece of a patch at least this many pixels in all; smaller pieces are the
+/// ragged rim every patch has.
+const MIN_THREAD_PIXELS: usize = 40;
+/// A patch is at least this many times the size of a thread of it. A patch that is mostly
+/// thin is the band of in-between normals along one box's edge: its pieces lie between that
+/// box's faces anyway, and moving them changes only which faces border which.
+const PATCH_PER_THREAD: usize = 5;
+
+/// Gives each thread of a patch to the patch beside it: a connected piece nowhere `width`
+/// pixels wide that runs between two other patches, bordering them more than it borders its
+/// own patch's body or empty space. Region growing follows the band of in-between normals along
+/// a box's edge, so a front can reach up the crease between two faces of a box standing on it.
+/// The border that thread gives the lower front with each upper face runs along their crease,
+/// as the border between two faces of one box does, and the two boxes would join. Returns
+/// whether any region changed.
+fn give_threads_away(
+    region: &mut [u32],
+    patch: &[u32],
+    size: &[usize],
+    w: usize,
+    h: usize,
+    width: usize,
+    min_patch: usize,
+) -> bool {
+    if width <= 1 {
+        return false;
+    }
+    let labels: Vec<u32> = region
+        .iter()
+        .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
+        .collect();
+    let reach = (width / 2) as isize;
+    let core = core_pixels(&labels, w, h, width);
+    // A pixel is part of its patch's body when a core pixel of the patch lies within `reach`
+    // across or down: the patch opened by that cross.
+    let body = |i: usize| {
+        let (x, y) = ((i % w) as isize, (i / w) as isize);
+        (-reach..=reach).any(|d| {
+            [(x + d, y), (x, y + d)].iter().any(|&(a, b)| {
+                a >= 0 && b >= 0 && (a as usize) < w && (b as usize) < h && {
+                    let j = b as usize * w + a as usize;
+                    core[j] && labels[j] == labels[i]
+                }
+            })
+        })
+    };
+    let thin: Vec<bool> = (0..w * h).map(|i| labels[i] != NONE && !body(i)).collect();
+    let mut seen = vec![false; w * h];
+    let mut queue = Vec::new();
+    let mut changed = false;
+    for start in 0..w * h {
+        if !thin[start] || seen[start] {
             continue;
         }
-        let core = left[i].min(right[i]).min(up[i]).min(down[i]) >= reach;
-        *solid.entry(labels[i]).or_default() |= core;
+        let old = labels[start];
+        queue.clear();
+        queue.push(start);
+        seen[start] = true;
+        let mut head = 0;
+        while head < queue.len() {
+            let i = queue[head];
+            head += 1;
+            for j in four_neighbours(i, w, h) {
+                if thin[j] && !seen[j] && labels[j] == old {
+                    seen[j] = true;
+                    queue.push(j);
+                }
+            }
+        }
+        if queue.len() < MIN_THREAD_PIXELS || queue.len() * PATCH_PER_THREAD > size[old as usize] {
+            continue;
+        }
+        // Border pairs with the patch's body, with empty space, and with each patch large
+        // enough to be a face.
+        let (mut own, mut nothing) = (0usize, 0usize);
+        let mut by_patch: HashMap<u32, usize> = HashMap::new();
+        for &i in &queue {
+            for j in four_neighbours(i, w, h) {
+                if labels[j] == NONE {
+                    nothing += 1;
+                } else if labels[j] == old {
+                    own += usize::from(!thin[j]);
+                } else if size[labels[j] as usize] >= min_patch {
+                    *by_patch.entry(labels[j]).or_default() += 1;
+                }
+            }
+        }
+        let mut sides: Vec<(usize, u32)> = by_patch.into_iter().map(|(p, n)| (n, p)).collect();
+        sides.sort_unstable_by(|a, b| b.cmp(a));
+        // Between two faces: each borders it along much of its length, together twice as much
+        // as the rest; a strip along one face is a rim of its own patch.
+        let [(first, target), (second, _), ..] = sides[..] else {
+            continue;
+        };
+        if first + second < 2 * (own + nothing) || 3 * second < first {
+            continue;
+        }
+        for &i in &queue {
+            region[i] = target;
+        }
+        changed = true;
     }
-    solid
+    changed
 }
 
 /// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
@@ -1816,6 +1944,25 @@ mod tests {
         );
         let seen = found(&scene, &SegmentParams::default());
         assert_eq!(seen.predicted, 4, "{seen:?}");
+        assert!(seen.mean_iou() > 0.9, "{seen:?}");
+    }
+
+    #[test]
+    fn a_cube_on_a_cube_turned_against_it_stays_apart() {
+        // The upper cube is turned 26 degrees against the lower one. Region growing takes the
+        // lower front up the crease between the upper cube's two faces, and that thread's
+        // borders with them run along their crease as if all three were faces of one box (a
+        // generated scene that was once found as one object).
+        let scene = turned_scene_of(
+            &[
+                (1, [0.0483, 0.1658, 0.0349], [0.07, 0.07, 0.07], 109.17),
+                (2, [0.0495, 0.1772, 0.1047], [0.07, 0.07, 0.07], -44.71),
+            ],
+            640,
+            480,
+        );
+        let seen = found(&scene, &SegmentParams::default());
+        assert_eq!(seen.predicted, 2, "{seen:?}");
         assert!(seen.mean_iou() > 0.9, "{seen:?}");
     }
 
