@@ -682,25 +682,21 @@ fn region_growing(
     }
 
     // Borders between regions over continuous pixel pairs.
-    let region_borders = |region: &[u32]| {
-        let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
-        for i in 0..n {
-            let a = region[i];
-            if a == NONE {
-                continue;
-            }
-            for j in forward_neighbours(i, w, h) {
-                let b = region[j];
-                if b != NONE && b != a && frame.continuous(i, j, params) {
-                    let key = (a.min(b), a.max(b));
-                    let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
-                    borders.entry(key).or_default().add(&middle);
-                }
+    let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
+    for i in 0..n {
+        let a = region[i];
+        if a == NONE {
+            continue;
+        }
+        for j in forward_neighbours(i, w, h) {
+            let b = region[j];
+            if b != NONE && b != a && frame.continuous(i, j, params) {
+                let key = (a.min(b), a.max(b));
+                let middle = (frame.points[i].coords + frame.points[j].coords) / 2.0;
+                borders.entry(key).or_default().add(&middle);
             }
         }
-        borders
-    };
-    let mut borders = region_borders(&region);
+    }
     let count = regions.len();
     let mut uf = UnionFind::new(count);
     // Small regions (rounded edges, noise) join the neighbour they share the longest border
@@ -753,8 +749,8 @@ fn region_growing(
     // one patch now, and is judged by its whole centroid, normal and border.
     let patch: Vec<u32> = (0..count as u32).map(|r| uf.find(r)).collect();
     // A thread's pixels take the root region of the patch they go to, so the patches stand as
-    // they are and only their borders change.
-    if give_threads_away(
+    // they are and only their borders change: those along the threads are counted again.
+    let moved = give_threads_away(
         &mut region,
         &patch,
         &size,
@@ -762,8 +758,38 @@ fn region_growing(
         h,
         params.sliver_width,
         params.min_patch,
-    ) {
-        borders = region_borders(&region);
+    );
+    let had: HashMap<usize, u32> = moved.iter().copied().collect();
+    for &(i, _) in &moved {
+        for j in four_neighbours(i, w, h) {
+            // A pair of two moved pixels is counted from its first.
+            if had.contains_key(&j) && j < i {
+                continue;
+            }
+            let (lo, hi) = (i.min(j), i.max(j));
+            if !frame.continuous(lo, hi, params) {
+                continue;
+            }
+            let middle = (frame.points[lo].coords + frame.points[hi].coords) / 2.0;
+            let before = |k: usize| had.get(&k).copied().unwrap_or(region[k]);
+            let (a, b) = (before(lo), before(hi));
+            if a != NONE && b != NONE && a != b {
+                let key = (a.min(b), a.max(b));
+                if let Some(line) = borders.get_mut(&key) {
+                    line.remove(&middle);
+                    if line.count == 0 {
+                        borders.remove(&key);
+                    }
+                }
+            }
+            let (a, b) = (region[lo], region[hi]);
+            if a != NONE && b != NONE && a != b {
+                borders
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .add(&middle);
+            }
+        }
     }
     let mut stats = vec![(Vector3::<f32>::zeros(), Vector3::<f32>::zeros(), 0usize); count];
     for i in 0..n {
@@ -1043,6 +1069,13 @@ impl BorderLine {
         self.sum_squares += p * p.transpose();
     }
 
+    fn remove(&mut self, p: &Vector3<f32>) {
+        let p = p.cast::<f64>();
+        self.count -= 1;
+        self.sum -= p;
+        self.sum_squares -= p * p.transpose();
+    }
+
     fn merge(&mut self, other: &BorderLine) {
         self.count += other.count;
         self.sum += other.sum;
@@ -1145,34 +1178,56 @@ fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32
 
 /// Whether each pixel has `width / 2` pixels of its own label on each side, across and down.
 fn core_pixels(labels: &[u32], w: usize, h: usize, width: usize) -> Vec<bool> {
-    let reach = (width / 2) as u32;
-    let n = w * h;
-    // Run lengths of equal labels towards each side, not counting the pixel itself.
-    let mut left = vec![0u32; n];
-    let mut up = vec![0u32; n];
-    for i in 0..n {
-        let (x, y) = (i % w, i / w);
-        if x > 0 && labels[i - 1] == labels[i] {
-            left[i] = left[i - 1] + 1;
+    let reach = (width / 2) as u16;
+    // Runs of equal labels towards each side, not counting the pixel itself, counted up to
+    // `reach`: across each row, then down the columns with one row of runs kept.
+    let mut core = vec![false; w * h];
+    let mut left = vec![0u16; w];
+    for y in 0..h {
+        let row = &labels[y * w..(y + 1) * w];
+        for x in 1..w {
+            left[x] = if row[x - 1] == row[x] {
+                (left[x - 1] + 1).min(reach)
+            } else {
+                0
+            };
         }
-        if y > 0 && labels[i - w] == labels[i] {
-            up[i] = up[i - w] + 1;
+        let mut right = 0u16;
+        for x in (0..w).rev() {
+            if x + 1 < w {
+                right = if row[x + 1] == row[x] {
+                    (right + 1).min(reach)
+                } else {
+                    0
+                };
+            }
+            core[y * w + x] = row[x] != NONE && left[x] >= reach && right >= reach;
         }
     }
-    let mut right = vec![0u32; n];
-    let mut down = vec![0u32; n];
-    for i in (0..n).rev() {
-        let (x, y) = (i % w, i / w);
-        if x + 1 < w && labels[i + 1] == labels[i] {
-            right[i] = right[i + 1] + 1;
-        }
-        if y + 1 < h && labels[i + w] == labels[i] {
-            down[i] = down[i + w] + 1;
+    let mut run = vec![0u16; w];
+    for y in 0..h {
+        for (x, up) in run.iter_mut().enumerate() {
+            let i = y * w + x;
+            *up = if y > 0 && labels[i - w] == labels[i] {
+                (*up + 1).min(reach)
+            } else {
+                0
+            };
+            core[i] &= *up >= reach;
         }
     }
-    (0..n)
-        .map(|i| labels[i] != NONE && left[i].min(right[i]).min(up[i]).min(down[i]) >= reach)
-        .collect()
+    for y in (0..h).rev() {
+        for (x, down) in run.iter_mut().enumerate() {
+            let i = y * w + x;
+            *down = if y + 1 < h && labels[i + w] == labels[i] {
+                (*down + 1).min(reach)
+            } else {
+                0
+            };
+            core[i] &= *down >= reach;
+        }
+    }
+    core
 }
 
 /// A thread is a piece of a patch at least this many pixels in all; smaller pieces are the
@@ -1189,7 +1244,7 @@ const PATCH_PER_THREAD: usize = 5;
 /// a box's edge, so a front can reach up the crease between two faces of a box standing on it.
 /// The border that thread gives the lower front with each upper face runs along their crease,
 /// as the border between two faces of one box does, and the two boxes would join. Returns
-/// whether any region changed.
+/// the pixels given away, each with the region it had.
 fn give_threads_away(
     region: &mut [u32],
     patch: &[u32],
@@ -1198,9 +1253,10 @@ fn give_threads_away(
     h: usize,
     width: usize,
     min_patch: usize,
-) -> bool {
+) -> Vec<(usize, u32)> {
+    let mut moved = Vec::new();
     if width <= 1 {
-        return false;
+        return moved;
     }
     let labels: Vec<u32> = region
         .iter()
@@ -1221,10 +1277,11 @@ fn give_threads_away(
             })
         })
     };
-    let thin: Vec<bool> = (0..w * h).map(|i| labels[i] != NONE && !body(i)).collect();
+    let thin: Vec<bool> = (0..w * h)
+        .map(|i| labels[i] != NONE && !core[i] && !body(i))
+        .collect();
     let mut seen = vec![false; w * h];
     let mut queue = Vec::new();
-    let mut changed = false;
     for start in 0..w * h {
         if !thin[start] || seen[start] {
             continue;
@@ -1273,11 +1330,11 @@ fn give_threads_away(
             continue;
         }
         for &i in &queue {
+            moved.push((i, region[i]));
             region[i] = target;
         }
-        changed = true;
     }
-    changed
+    moved
 }
 
 /// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
