@@ -749,7 +749,7 @@ fn region_growing(
     // one patch now, and is judged by its whole centroid, normal and border.
     let patch: Vec<u32> = (0..count as u32).map(|r| uf.find(r)).collect();
     // A thread's pixels take the root region of the patch they go to, so the patches stand as
-    // they are and only their borders change: those along the threads are counted again.
+    // they are and only their borders change.
     let moved = give_threads_away(
         &mut region,
         &patch,
@@ -759,38 +759,7 @@ fn region_growing(
         params.sliver_width,
         params.min_patch,
     );
-    let had: HashMap<usize, u32> = moved.iter().copied().collect();
-    for &(i, _) in &moved {
-        for j in four_neighbours(i, w, h) {
-            // A pair of two moved pixels is counted from its first.
-            if had.contains_key(&j) && j < i {
-                continue;
-            }
-            let (lo, hi) = (i.min(j), i.max(j));
-            if !frame.continuous(lo, hi, params) {
-                continue;
-            }
-            let middle = (frame.points[lo].coords + frame.points[hi].coords) / 2.0;
-            let before = |k: usize| had.get(&k).copied().unwrap_or(region[k]);
-            let (a, b) = (before(lo), before(hi));
-            if a != NONE && b != NONE && a != b {
-                let key = (a.min(b), a.max(b));
-                if let Some(line) = borders.get_mut(&key) {
-                    line.remove(&middle);
-                    if line.count == 0 {
-                        borders.remove(&key);
-                    }
-                }
-            }
-            let (a, b) = (region[lo], region[hi]);
-            if a != NONE && b != NONE && a != b {
-                borders
-                    .entry((a.min(b), a.max(b)))
-                    .or_default()
-                    .add(&middle);
-            }
-        }
-    }
+    recount_borders(&mut borders, &moved, &region, frame, params);
     let mut stats = vec![(Vector3::<f32>::zeros(), Vector3::<f32>::zeros(), 0usize); count];
     for i in 0..n {
         if region[i] != NONE && frame.normals[i] != Vector3::zeros() {
@@ -1335,6 +1304,46 @@ fn give_threads_away(
         }
     }
     moved
+}
+
+/// Counts the region borders along `moved` pixels (each with the region it had) again: the
+/// pairs they are in leave the border they were on and join the one they are on now.
+fn recount_borders(
+    borders: &mut HashMap<(u32, u32), BorderLine>,
+    moved: &[(usize, u32)],
+    region: &[u32],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    let had: HashMap<usize, u32> = moved.iter().copied().collect();
+    let before = |k: usize| had.get(&k).copied().unwrap_or(region[k]);
+    let key = |a: u32, b: u32| (a != NONE && b != NONE && a != b).then(|| (a.min(b), a.max(b)));
+    // In the order the pixels moved, so that the sums come out the same from run to run.
+    for &(i, _) in moved {
+        for j in four_neighbours(i, frame.width, frame.height) {
+            // A pair of two moved pixels is counted from its first.
+            if had.contains_key(&j) && j < i {
+                continue;
+            }
+            // Borders were counted with the earlier pixel of each pair first.
+            let (lo, hi) = (i.min(j), i.max(j));
+            if !frame.continuous(lo, hi, params) {
+                continue;
+            }
+            let middle = (frame.points[lo].coords + frame.points[hi].coords) / 2.0;
+            if let Some(old) = key(before(lo), before(hi))
+                && let Some(line) = borders.get_mut(&old)
+            {
+                line.remove(&middle);
+                if line.count == 0 {
+                    borders.remove(&old);
+                }
+            }
+            if let Some(new) = key(region[lo], region[hi]) {
+                borders.entry(new).or_default().add(&middle);
+            }
+        }
+    }
 }
 
 /// Labels nowhere `width` pixels wide, across and down at once, join the label they share the
