@@ -7,8 +7,9 @@
 //! flush side by side behind one box pass the same test only when they are also of one height
 //! and the box hides where they meet, which depth alone cannot tell apart. Two faces of one box
 //! whose shared edge is hidden join the same way: square to each other, each behind the other's
-//! plane, reaching along one stretch of the line where their planes cross (or, with colour, of
-//! one colour), with the hull judged against the surface the two planes make.
+//! plane, reaching along one stretch of the line where their planes cross (or each coming up
+//! to the other's plane, or, with colour, of one colour), with the hull judged against the
+//! surface the two planes make.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -173,6 +174,9 @@ struct Inside {
     /// Of two square faces: their pixels in front of the other face's plane, which no box's
     /// faces have.
     beyond_crease: usize,
+    /// Of two square faces: how near each comes to the other face's plane, the largest
+    /// signed distance of its points from it (negative behind it).
+    reach: [f64; 2],
     /// Of two square faces: how far each reaches along the line where their planes cross.
     along_crease: [Option<(f64, f64)>; 2],
 }
@@ -224,7 +228,10 @@ fn inside(
     nearer_by: f64,
 ) -> Inside {
     let hull = piece.hull();
-    let mut tally = Inside::default();
+    let mut tally = Inside {
+        reach: [f64::MIN; 2],
+        ..Inside::default()
+    };
     // How far in front of the surface a pixel's point stands along the line of sight, which
     // is how depth and its noise are measured: a box resting on a top seen at a grazing angle
     // rises millimetres off the plane, but stands centimetres in front of it as the camera
@@ -304,10 +311,15 @@ fn inside(
                         }
                         _ => None,
                     };
-                    if frame.valid(i)
-                        && other.is_some_and(|p| in_front(i, std::slice::from_ref(p)) > nearer_by)
-                    {
-                        tally.beyond_crease += 1;
+                    if let (Some(other), true) = (other, frame.valid(i)) {
+                        if in_front(i, std::slice::from_ref(other)) > nearer_by {
+                            tally.beyond_crease += 1;
+                        }
+                        let off = other
+                            .1
+                            .dot(&(frame.points[i].coords.cast::<f64>() - other.0));
+                        let reach = &mut tally.reach[usize::from(s == Side::Second)];
+                        *reach = reach.max(off);
                     }
                     if let (Some(crease), true) = (crease, frame.valid(i)) {
                         let t = crease.dot(&frame.points[i].coords.cast::<f64>());
@@ -596,7 +608,9 @@ pub(super) fn join_occluded(
                 // Two faces of a box share the edge along their crease: what shows of each
                 // covers much of one stretch of it, unless something in front hides all of
                 // it. Then one colour on both (known colours, alike as tested above) is the
-                // evidence that they are one box's.
+                // evidence that they are one box's, or, in depth, that each face comes up to
+                // the other's plane: a face of one box meets another box's plane only where
+                // the two boxes stand flush and are of one height.
                 let one_colour = colours[pieces[a].faces[0] as usize].is_some()
                     && colours[pieces[b].faces[0] as usize].is_some();
                 let overlap = match tally.along_crease {
@@ -606,6 +620,11 @@ pub(super) fn join_occluded(
                     }
                     _ => 1.0,
                 };
+                let meet = params.occluded_reach > 0.0
+                    && tally
+                        .reach
+                        .iter()
+                        .all(|r| r.abs() <= f64::from(params.occluded_reach));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
                     let gc = root(&group, c);
                     gc != ga
@@ -615,7 +634,7 @@ pub(super) fn join_occluded(
                 });
                 if stray <= f64::from(params.occluded_stray)
                     && beyond <= f64::from(params.occluded_stray)
-                    && (one_colour || overlap >= MIN_CREASE_OVERLAP)
+                    && (one_colour || overlap >= MIN_CREASE_OVERLAP || meet)
                     && tally.separated
                     && occluder_borders_both
                     && best.is_none_or(|b| stray < b.0)

@@ -119,6 +119,10 @@ pub struct SegmentParams {
     /// ...and at most this share of their convex outline in the image shows anything but the
     /// two faces and surfaces nearer than their plane (docs/import.md gives the other tests).
     pub occluded_stray: f32,
+    /// Two square faces whose stretches along the line where their planes cross do not
+    /// overlap (something in front hides their shared edge) are one box's when each comes
+    /// within this distance of the other's plane. 0 turns this off.
+    pub occluded_reach: f32,
     /// A face that is the fronts of boxes standing flush is cut in two when the cut explains
     /// open space (rectangle in which the camera sees past the face's plane) of at least this
     /// share of the face's area. 0 turns the test off (docs/import.md).
@@ -175,6 +179,7 @@ impl Default for SegmentParams {
             occluded_distance: 0.01,
             occluded_angle: 10f32.to_radians(),
             occluded_stray: 0.035,
+            occluded_reach: 0.005,
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
@@ -247,6 +252,7 @@ impl SegmentParams {
             "occluded_distance" => self.occluded_distance = mm()?,
             "occluded_angle" => self.occluded_angle = degrees()?,
             "occluded_stray" => self.occluded_stray = number()?.min(1.0) as f32,
+            "occluded_reach" => self.occluded_reach = mm()?,
             "notch_share" => self.notch_share = number()? as f32,
             "notch_depth" => self.notch_depth = mm()?,
             "step_depth" => self.step_depth = mm()?,
@@ -1543,17 +1549,33 @@ mod tests {
         width: u32,
         height: u32,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let posed: Vec<_> = boxes
+            .iter()
+            .map(|&(id, c, s, turn)| (id, c, s, [0.0, 0.0, turn]))
+            .collect();
+        posed_scene_of(&posed, width, height)
+    }
+
+    /// A box as id, centre, size and Euler angles about x, y and z in degrees.
+    type PosedBox = (ObjectId, [f64; 3], [f64; 3], [f64; 3]);
+
+    /// The same with each box's rotation in full.
+    fn posed_scene_of(
+        boxes: &[PosedBox],
+        width: u32,
+        height: u32,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
         let shelf = Shelf::default();
         let camera = Camera::default_for(&shelf, width, height);
         let boxes: Vec<(ObjectId, OrientedBox)> = boxes
             .iter()
-            .map(|&(id, c, s, turn)| {
+            .map(|&(id, c, s, angles)| {
                 (
                     id,
                     OrientedBox::new(
                         Point3::from(c),
                         Vector3::from(s),
-                        rotation_from_euler_xyz_degrees([0.0, 0.0, turn]),
+                        rotation_from_euler_xyz_degrees(angles),
                     ),
                 )
             })
@@ -1712,6 +1734,39 @@ mod tests {
         assert_cut_box_joins(
             ([0.165, 0.18, 0.10], [0.10, 0.10, 0.20], 45.0),
             ([0.165, 0.05, 0.11], [0.04, 0.04, 0.22]),
+        );
+    }
+
+    #[test]
+    fn a_box_whose_top_shows_left_of_a_leaning_box_and_its_front_right_of_it_is_one_object() {
+        // The box leaning across the low box's front hides its top on the right and its front
+        // on the left, so what shows of the two faces reaches along no common stretch of their
+        // shared edge; each still comes up to the other's plane. A cube at the right end.
+        let scene = posed_scene_of(
+            &[
+                (1, [0.157, 0.156, 0.0225], [0.15, 0.10, 0.045], [0.0; 3]),
+                (2, [0.195, 0.0625, 0.035], [0.07, 0.07, 0.07], [0.0; 3]),
+                (
+                    3,
+                    [0.115, 0.0655, 0.043],
+                    [0.09, 0.06, 0.035],
+                    [0.0, -42.5, 0.0],
+                ),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 3, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+        let unmet = SegmentParams {
+            occluded_reach: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &unmet).predicted,
+            4,
+            "the case the test is about"
         );
     }
 
@@ -2142,8 +2197,9 @@ mod tests {
     #[test]
     fn colour_joins_a_top_and_front_whose_whole_edge_a_leaning_bar_hides() {
         // A low box behind a bar leaning across it: its top shows at one end, its front at the
-        // other, and the bar hides all of the edge between them. Depth alone cannot tell them
-        // from two boxes' faces; one colour on both says they are one box's.
+        // other, and the bar hides all of the edge between them and the top's front part, so
+        // the top ends 4 cm short of the front's plane. Depth alone cannot tell them from two
+        // boxes' faces; one colour on both says they are one box's.
         let upright = rotation_from_euler_xyz_degrees([0.0, 0.0, 0.0]);
         let boxes = [
             (
