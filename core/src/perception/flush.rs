@@ -386,6 +386,165 @@ impl FaceGrid {
     }
 }
 
+/// Whether a point lies inside or on a convex polygon given counter-clockwise.
+fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
+    hull.len() >= 3
+        && (0..hull.len()).all(|k| {
+            let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+            (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) >= -1e-9
+        })
+}
+
+impl FaceGrid {
+    fn centre(&self, c: usize) -> Point2<f64> {
+        Point2::new((c % self.nu) as f64 + 0.5, (c / self.nu) as f64 + 0.5)
+    }
+
+    /// The face cut at its narrowest waist into two parts, as the part (0 or 1) of each
+    /// filled cell: fronts of goods in one plane, one of them leaning, which touch at a corner
+    /// or along a short stretch. Their fronts make no L or T along one grid, but each is
+    /// convex, as any box's face is, and their union is not: its convex hull holds open
+    /// space, where the camera sees past the plane, that neither part's hull holds. The
+    /// parts are what the face falls into when worn away from its edge by up to half of
+    /// `waist_width`, grown back over the face; the cut must explain as much open space as a
+    /// notch cut.
+    fn waist_cut(&self, params: &SegmentParams) -> Option<Vec<u8>> {
+        let wear = (f64::from(params.waist_width) / (2.0 * CELL)).round() as usize;
+        if !self.notches_judged || wear == 0 {
+            return None;
+        }
+        let (nu, nv) = (self.nu, self.nv);
+        let filled: Vec<bool> = self.cells.iter().map(|c| c.filled > 0).collect();
+        let filled_count = filled.iter().filter(|&&f| f).count();
+        let open: Vec<Point2<f64>> = (0..self.cells.len())
+            .filter(|&c| self.cells[c].is_open())
+            .map(|c| self.centre(c))
+            .collect();
+        let hull_of = |cells: &mut dyn Iterator<Item = usize>| {
+            convex_hull(cells.map(|c| self.centre(c)).collect())
+        };
+        let whole = hull_of(&mut (0..filled.len()).filter(|&c| filled[c]));
+        let open_inside = |hull: &[Point2<f64>]| -> Vec<bool> {
+            open.iter().map(|p| in_convex(hull, p)).collect()
+        };
+        let in_whole = open_inside(&whole);
+        let open_in_whole = in_whole.iter().filter(|&&x| x).count();
+        let min_open = (f64::from(params.notch_share) * filled_count as f64)
+            .max(MIN_NOTCH_AREA / (CELL * CELL));
+        if (open_in_whole as f64) < min_open {
+            return None;
+        }
+        let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
+        let mut core = filled.clone();
+        for _ in 0..wear {
+            core = (0..core.len())
+                .map(|c| {
+                    let (u, v) = (c % nu, c / nu);
+                    core[c]
+                        && u > 0
+                        && v > 0
+                        && u + 1 < nu
+                        && v + 1 < nv
+                        && four_neighbours(c, nu, nv).all(|j| core[j])
+                })
+                .collect();
+            // The worn face's pieces, largest first.
+            let mut piece = vec![usize::MAX; core.len()];
+            let mut sizes: Vec<usize> = Vec::new();
+            for start in 0..core.len() {
+                if !core[start] || piece[start] != usize::MAX {
+                    continue;
+                }
+                let id = sizes.len();
+                piece[start] = id;
+                let (mut stack, mut size) = (vec![start], 0);
+                while let Some(c) = stack.pop() {
+                    size += 1;
+                    for j in four_neighbours(c, nu, nv) {
+                        if core[j] && piece[j] == usize::MAX {
+                            piece[j] = id;
+                            stack.push(j);
+                        }
+                    }
+                }
+                sizes.push(size);
+            }
+            if sizes.len() < 2 {
+                continue;
+            }
+            let mut order: Vec<usize> = (0..sizes.len()).collect();
+            order.sort_by_key(|&k| std::cmp::Reverse(sizes[k]));
+            let (first, second) = (order[0], order[1]);
+            // Grown back over the face from the two largest pieces, a breadth-first layer at a
+            // time; what neither reaches goes to the nearer piece's centre.
+            let mut part = vec![u8::MAX; core.len()];
+            let mut frontier: Vec<usize> = Vec::new();
+            for c in 0..core.len() {
+                if piece[c] == first || piece[c] == second {
+                    part[c] = u8::from(piece[c] == second);
+                    frontier.push(c);
+                }
+            }
+            while !frontier.is_empty() {
+                let mut next = Vec::new();
+                for &c in &frontier {
+                    for j in four_neighbours(c, nu, nv) {
+                        if filled[j] && part[j] == u8::MAX {
+                            part[j] = part[c];
+                            next.push(j);
+                        }
+                    }
+                }
+                frontier = next;
+            }
+            let centroid = |k: u8| {
+                let (sum, n) = (0..part.len()).filter(|&c| part[c] == k).fold(
+                    (Vector2::zeros(), 0.0),
+                    |(sum, n): (Vector2<f64>, f64), c| (sum + self.centre(c).coords, n + 1.0),
+                );
+                sum / n.max(1.0)
+            };
+            let centres = [centroid(0), centroid(1)];
+            for c in 0..part.len() {
+                if filled[c] && part[c] == u8::MAX {
+                    let p = self.centre(c).coords;
+                    part[c] = u8::from((p - centres[1]).norm() < (p - centres[0]).norm());
+                }
+            }
+            let counts = [0, 1].map(|k| part.iter().filter(|&&x| x == k).count());
+            if counts.iter().any(|&n| n < min_side * min_side) {
+                return None;
+            }
+            let part_ref = &part;
+            let hulls = [0u8, 1]
+                .map(|k| hull_of(&mut (0..part_ref.len()).filter(move |&c| part_ref[c] == k)));
+            // Each part is a box's front, no narrower than any part of a notch cut.
+            let narrow = hulls.iter().any(|hull| {
+                let u = rectangle_axis(hull);
+                let v = Vector2::new(-u.y, u.x);
+                let extent = |d: Vector2<f64>| {
+                    let (lo, hi) = hull.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                        (lo.min(p.coords.dot(&d)), hi.max(p.coords.dot(&d)))
+                    });
+                    hi - lo + 1.0
+                };
+                extent(u).min(extent(v)) < min_side as f64
+            });
+            if narrow {
+                return None;
+            }
+            let inside = hulls.each_ref().map(|h| open_inside(h));
+            let against: usize = inside.iter().flatten().filter(|&&x| x).count();
+            let explained = (0..open.len())
+                .filter(|&k| in_whole[k] && !inside[0][k] && !inside[1][k])
+                .count();
+            let score = explained.saturating_sub(2 * against);
+            return ((score as f64) >= min_open).then_some(part);
+        }
+        None
+    }
+}
+
 /// The least-squares plane of some pixels' points: their mean, the unit normal facing `eye`,
 /// and the RMS distance from it.
 fn facing_plane(
@@ -664,12 +823,26 @@ pub(super) fn split_flush_faces(
                 continue;
             };
             let parts = cut_face(&grid, params);
-            if parts.len() < 2 {
+            // Each of the group's pixels goes to the part whose rectangle is nearest its cell,
+            // or to its cell's side of a waist.
+            let part_of: Vec<usize> = if parts.len() >= 2 {
+                grid.cell_of
+                    .iter()
+                    .map(|&c| {
+                        let (u, v) = (c % grid.nu, c / grid.nu);
+                        (0..parts.len())
+                            .min_by_key(|&k| parts[k].distance(u, v))
+                            .expect("a cut face has parts")
+                    })
+                    .collect()
+            } else if let Some(side) = grid.waist_cut(params) {
+                grid.cell_of.iter().map(|&c| usize::from(side[c])).collect()
+            } else {
                 continue;
-            }
-            // The first part keeps the object's label; each of the group's pixels goes to the part
-            // whose rectangle is nearest its cell.
-            let part_labels: Vec<u32> = (0..parts.len())
+            };
+            let part_count = part_of.iter().max().map_or(0, |&k| k + 1);
+            // The first part keeps the object's label.
+            let part_labels: Vec<u32> = (0..part_count)
                 .map(|k| {
                     if k == 0 {
                         object
@@ -679,11 +852,7 @@ pub(super) fn split_flush_faces(
                     }
                 })
                 .collect();
-            for (&i, &c) in pixels.iter().zip(&grid.cell_of) {
-                let (u, v) = (c % grid.nu, c / grid.nu);
-                let k = (0..parts.len())
-                    .min_by_key(|&k| parts[k].distance(u, v))
-                    .expect("a cut face has parts");
+            for (&i, &k) in pixels.iter().zip(&part_of) {
                 labels[i] = part_labels[k];
             }
             reassign_other_faces(labels, faces, object, &part_labels, &group, w, h);

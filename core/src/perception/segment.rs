@@ -134,6 +134,10 @@ pub struct SegmentParams {
     /// which region growing takes for one surface under the sensor's noise. 0 turns the test
     /// off (docs/import.md).
     pub step_depth: f32,
+    /// A face is also cut at a waist at most this wide where it is two convex parts and its
+    /// hull holds open space theirs do not: fronts in one plane, one leaning, that touch at a
+    /// corner. 0 turns the test off (docs/import.md).
+    pub waist_width: f32,
     /// Euclidean clustering: the distance below which voxels are neighbours.
     pub cluster_tolerance: f32,
     /// Euclidean clustering: the fewest voxels a cluster keeps.
@@ -183,6 +187,7 @@ impl Default for SegmentParams {
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
+            waist_width: 0.024,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
@@ -256,6 +261,7 @@ impl SegmentParams {
             "notch_share" => self.notch_share = number()? as f32,
             "notch_depth" => self.notch_depth = mm()?,
             "step_depth" => self.step_depth = mm()?,
+            "waist_width" => self.waist_width = mm()?,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
             "decomposition.threshold" => self.decomposition.threshold = number()?,
@@ -1992,6 +1998,39 @@ mod tests {
             found(&scene, &uncut).predicted,
             1,
             "one face without the notch test"
+        );
+    }
+
+    #[test]
+    fn a_box_leaning_on_one_whose_front_is_in_its_plane_is_two_objects() {
+        // Fronts in one plane, the right box leaning 19 degrees so that its top corner rests
+        // on the left one's side: one smooth face to region growing, with open space either
+        // side of the corner where they touch. No cut along one grid parts an upright front
+        // from a turned one.
+        let scene = posed_scene_of(
+            &[
+                (1, [0.139, 0.071, 0.075], [0.045, 0.10, 0.15], [0.0; 3]),
+                (
+                    2,
+                    [0.207, 0.071, 0.078],
+                    [0.045, 0.10, 0.15],
+                    [0.0, -18.9, 0.0],
+                ),
+            ],
+            640,
+            480,
+        );
+        let cut = found(&scene, &SegmentParams::default());
+        assert_eq!(cut.predicted, 2, "{cut:?}");
+        assert!(cut.mean_iou() > 0.9, "{cut:?}");
+        let no_waist = SegmentParams {
+            waist_width: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &no_waist).predicted,
+            1,
+            "one face without the waist test"
         );
     }
 
