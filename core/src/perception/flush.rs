@@ -32,7 +32,9 @@ const MIN_PART_SIDE: f64 = 0.03;
 /// notch, so the open part of a true one can be small; much less lets wrong cuts through.
 const MIN_NOTCH_AREA: f64 = 4e-4;
 /// Faces further from flat than this (RMS, metres) are not judged for notches.
-const MAX_FACE_RMS: f64 = 0.003;
+const MAX_FACE_RMS: f64 = 0.004;
+/// Each part of a step cut is flatter than this (RMS, metres).
+const MAX_STEP_PART_RMS: f64 = 0.003;
 /// Faces further from flat than this are not judged at all: two fronts a step apart are
 /// less flat than one, but a face bent further is no pair of planes.
 const MAX_STEP_FACE_RMS: f64 = 0.008;
@@ -196,7 +198,8 @@ impl FaceGrid {
         let ((ca, ea), (cb, eb), (c, e)) = (sa.fit()?, sb.fit()?, both.fit()?);
         // Each front is flat on its own; a part that is not is a face and a piece of another
         // that region growing took across their rim, not a second front.
-        let flat = |sse: f64, s: &HeightSums| sse <= MAX_FACE_RMS * MAX_FACE_RMS * s.pixels;
+        let flat =
+            |sse: f64, s: &HeightSums| sse <= MAX_STEP_PART_RMS * MAX_STEP_PART_RMS * s.pixels;
         if e <= 0.0 || !flat(ea, &sa) || !flat(eb, &sb) {
             return None;
         }

@@ -2035,6 +2035,52 @@ mod tests {
     }
 
     #[test]
+    fn a_pile_whose_fronts_region_growing_joins_into_a_bent_t_is_five_objects() {
+        // A flat box lies across the top of a tipped one; region growing grows the lower front
+        // into the upper one's, and their rounded edge leaves the T 3 mm from flat, which the
+        // notch test still judges.
+        let scene = posed_scene_of(
+            &[
+                (
+                    1,
+                    [0.1167, 0.1679, 0.0348],
+                    [0.12, 0.07, 0.06],
+                    [89.9, 0.0, -123.7],
+                ),
+                (
+                    2,
+                    [0.2904, 0.1448, 0.0299],
+                    [0.09, 0.06, 0.035],
+                    [90.0, 0.0, 116.7],
+                ),
+                (
+                    3,
+                    [0.1208, 0.1494, 0.0949],
+                    [0.15, 0.10, 0.045],
+                    [-174.2, 7.9, 2.5],
+                ),
+                (
+                    4,
+                    [0.1764, 0.1485, 0.1704],
+                    [0.12, 0.07, 0.06],
+                    [-65.7, -80.2, -34.6],
+                ),
+                (
+                    5,
+                    [0.2231, 0.1575, 0.2457],
+                    [0.18, 0.12, 0.04],
+                    [-177.5, 9.5, -19.6],
+                ),
+            ],
+            640,
+            480,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 5, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+    }
+
+    #[test]
     fn a_wide_box_keeps_its_top_when_a_box_stands_flush_on_its_end() {
         // Both boxes tipped back so that their tops face the camera. Their fronts are one
         // L-shaped face, which the upper box's top joins first; the lower box's top cannot join
