@@ -187,7 +187,7 @@ impl Default for SegmentParams {
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
-            waist_width: 0.024,
+            waist_width: 0.032,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
             decomposition: DecompositionParams::default(),
