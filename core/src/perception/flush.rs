@@ -403,6 +403,11 @@ impl FaceGrid {
         Point2::new((c % self.nu) as f64 + 0.5, (c / self.nu) as f64 + 0.5)
     }
 
+    /// The convex hull of some cells' centres.
+    fn hull_of(&self, cells: impl Iterator<Item = usize>) -> Vec<Point2<f64>> {
+        convex_hull(cells.map(|c| self.centre(c)).collect())
+    }
+
     /// The face cut at its narrowest waist into two parts, as the part (0 or 1) of each
     /// filled cell: fronts of goods in one plane, one of them leaning, which touch at a corner
     /// or along a short stretch. Their fronts make no L or T along one grid, but each is
@@ -423,10 +428,7 @@ impl FaceGrid {
             .filter(|&c| self.cells[c].is_open())
             .map(|c| self.centre(c))
             .collect();
-        let hull_of = |cells: &mut dyn Iterator<Item = usize>| {
-            convex_hull(cells.map(|c| self.centre(c)).collect())
-        };
-        let whole = hull_of(&mut (0..filled.len()).filter(|&c| filled[c]));
+        let whole = self.hull_of((0..filled.len()).filter(|&c| filled[c]));
         let open_inside = |hull: &[Point2<f64>]| -> Vec<bool> {
             open.iter().map(|p| in_convex(hull, p)).collect()
         };
@@ -518,9 +520,7 @@ impl FaceGrid {
             if counts.iter().any(|&n| n < min_side * min_side) {
                 return None;
             }
-            let part_ref = &part;
-            let hulls = [0u8, 1]
-                .map(|k| hull_of(&mut (0..part_ref.len()).filter(move |&c| part_ref[c] == k)));
+            let hulls = [0u8, 1].map(|k| self.hull_of((0..part.len()).filter(|&c| part[c] == k)));
             // Each part is a box's front, no narrower than any part of a notch cut.
             let narrow = hulls.iter().any(|hull| {
                 let u = rectangle_axis(hull);

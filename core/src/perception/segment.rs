@@ -1562,12 +1562,9 @@ mod tests {
         posed_scene_of(&posed, width, height)
     }
 
-    /// A box as id, centre, size and Euler angles about x, y and z in degrees.
-    type PosedBox = (ObjectId, [f64; 3], [f64; 3], [f64; 3]);
-
-    /// The same with each box's rotation in full.
+    /// The same with each box's rotation in full, unsettled.
     fn posed_scene_of(
-        boxes: &[PosedBox],
+        boxes: &[crate::testing::TurnedBox],
         width: u32,
         height: u32,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
