@@ -109,6 +109,15 @@ pub struct SegmentParams {
     /// another borders it along its bottom edge, whatever way their faces turn. 0 turns the
     /// test off.
     pub edge_alignment: f32,
+    /// A box's faces are parallel or square to each other: two objects do not join when a face
+    /// of one is more than this angle from both parallel and square to a face of the other,
+    /// such as the fronts of two boxes of one height, turned differently, that share a top in
+    /// depth. 0 turns the test off...
+    pub oblique: f32,
+    /// ...and only faces with at least this many pixels 6 pixels deep inside them take part:
+    /// the thin band that smoothing leaves along a step between two faces has a normal
+    /// halfway between them.
+    pub oblique_pixels: usize,
     /// Two objects are one face cut in two by something in front of it when a face of each
     /// (faces that do not touch) lies within this distance of one plane, their points within
     /// half of it... 0 turns the test off, and region growing's exception for parallel faces
@@ -180,6 +189,8 @@ impl Default for SegmentParams {
             parallel: 0.2,
             min_border: 6,
             edge_alignment: 0.8,
+            oblique: 25f32.to_radians(),
+            oblique_pixels: 200,
             occluded_distance: 0.01,
             occluded_angle: 10f32.to_radians(),
             occluded_stray: 0.035,
@@ -253,6 +264,8 @@ impl SegmentParams {
             }
             "parallel" => self.parallel = number()? as f32,
             "min_border" => self.min_border = count()?,
+            "oblique" => self.oblique = degrees()?,
+            "oblique_pixels" => self.oblique_pixels = count()?,
             "edge_alignment" => self.edge_alignment = number()?.min(1.0) as f32,
             "occluded_distance" => self.occluded_distance = mm()?,
             "occluded_angle" => self.occluded_angle = degrees()?,
@@ -781,6 +794,11 @@ fn region_growing(
             s.2 += 1;
         }
     }
+    let patch_image: Vec<u32> = region
+        .iter()
+        .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
+        .collect();
+    let deep = deep_pixels(&patch_image, count, w, h);
     let mut patch_borders: BTreeMap<(u32, u32), BorderLine> = BTreeMap::new();
     for (&(a, b), line) in &borders {
         let (pa, pb) = (patch[a as usize], patch[b as usize]);
@@ -814,12 +832,17 @@ fn region_growing(
     // do not join when that would put two parallel faces into one: the top that two boxes of
     // one height share in depth joins one of their fronts, not both. Parallel faces within
     // `occluded_distance` of one plane are the exception: they are one face that something in
-    // front cut in two.
+    // front cut in two. Nor do they join when two faces would meet at an oblique angle, as
+    // the fronts of two such boxes turned differently do.
     convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
     let mut faces: HashMap<u32, Vec<Face>> = HashMap::new();
     let plane_of = |p: u32| {
         let s = stats[p as usize];
-        (s.0 / s.2 as f32, s.1.normalize())
+        Face {
+            centre: s.0 / s.2 as f32,
+            normal: s.1.normalize(),
+            deep: deep[p as usize],
+        }
     };
     for (_, a, b) in convex {
         let (ra, rb) = (uf.find(a), uf.find(b));
@@ -828,7 +851,7 @@ fn region_growing(
         }
         let face = |r: u32, p: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(p)]);
         let (fa, fb) = (face(ra, a), face(rb, b));
-        let clash = two_faces_one_way(&fa, &fb, params);
+        let clash = faces_of_two_boxes(&fa, &fb, params);
         if clash {
             continue;
         }
@@ -843,11 +866,7 @@ fn region_growing(
         .iter()
         .map(|&r| if r == NONE { NONE } else { uf.find(r) })
         .collect();
-    let faces = region
-        .iter()
-        .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
-        .collect();
-    (objects, faces)
+    (objects, patch_image)
 }
 
 /// The parts of a face cut by [`split_flush_faces`] meet their neighbours afresh, by region
@@ -930,17 +949,25 @@ fn join_cut_parts(
             }
         }
     }
-    let face_of = |p: &Piece| -> Option<Face> {
-        (p.pixels >= params.min_patch && p.with_normal > 0)
-            .then(|| (p.points / p.with_normal as f32, p.normals.normalize()))
+    let piece_image: Vec<u32> = piece_of
+        .iter()
+        .map(|&k| if k == usize::MAX { NONE } else { k as u32 })
+        .collect();
+    let deep = deep_pixels(&piece_image, pieces.len(), w, h);
+    let face_of = |k: usize| -> Option<Face> {
+        let p = &pieces[k];
+        (p.pixels >= params.min_patch && p.with_normal > 0).then(|| Face {
+            centre: p.points / p.with_normal as f32,
+            normal: p.normals.normalize(),
+            deep: deep[k],
+        })
     };
     let mut convex: Vec<(f32, usize, usize)> = borders
         .iter()
         .filter(|(_, line)| line.count >= params.min_border)
         .filter_map(|(&(a, b), line)| {
-            let (ca, na) = face_of(&pieces[a])?;
-            let (cb, nb) = face_of(&pieces[b])?;
-            let score = edge_score(&ca, &na, &cb, &nb, line, params);
+            let (fa, fb) = (face_of(a)?, face_of(b)?);
+            let score = edge_score(&fa.centre, &fa.normal, &fb.centre, &fb.normal, line, params);
             (score >= params.convexity).then_some((score, a, b))
         })
         .collect();
@@ -958,8 +985,8 @@ fn join_cut_parts(
         .iter()
         .map(|o| cut_of.get(o).copied().into_iter().collect())
         .collect();
-    for p in &pieces {
-        if let Some(face) = face_of(p) {
+    for (k, p) in pieces.iter().enumerate() {
+        if let Some(face) = face_of(k) {
             object_faces[dense(p.object) as usize].push(face);
         }
     }
@@ -972,7 +999,7 @@ fn join_cut_parts(
         let (ia, ib) = (ra as usize, rb as usize);
         if ra == rb
             || object_cuts[ia].iter().any(|k| object_cuts[ib].contains(k))
-            || two_faces_one_way(&object_faces[ia], &object_faces[ib], params)
+            || faces_of_two_boxes(&object_faces[ia], &object_faces[ib], params)
         {
             continue;
         }
@@ -992,8 +1019,29 @@ fn join_cut_parts(
     }
 }
 
-/// A face of an object as (centroid, unit normal).
-type Face = (Vector3<f32>, Vector3<f32>);
+/// A face of an object: the patch's centroid and unit normal, and how many of its pixels lie
+/// deep inside it (see [`deep_pixels`]).
+#[derive(Debug, Clone, Copy)]
+struct Face {
+    centre: Vector3<f32>,
+    normal: Vector3<f32>,
+    deep: usize,
+}
+
+/// The width, in pixels, of the square a pixel must be the middle of to lie deep in its patch.
+const DEEP_WIDTH: usize = 12;
+
+/// Pixels that lie `DEEP_WIDTH / 2` pixels inside their label across and down, per label
+/// (labels are dense, below `count`). A patch's normal is sure where it has many: a thin band
+/// along a box's edge, where smoothing mixed two faces' depths, has none.
+fn deep_pixels(labels: &[u32], count: usize, w: usize, h: usize) -> Vec<usize> {
+    let core = core_pixels(labels, w, h, DEEP_WIDTH);
+    let mut deep = vec![0; count];
+    for (&l, _) in labels.iter().zip(&core).filter(|&(&l, &c)| c && l != NONE) {
+        deep[l as usize] += 1;
+    }
+    deep
+}
 
 /// How convex the edge between two patches is, for joining them into one object: the convexity
 /// of their centroids and normals, or -1 when their border does not run along the line where
@@ -1020,15 +1068,29 @@ fn edge_score(
     }
 }
 
-/// Whether joining two objects would give the result two parallel faces in different planes.
-/// A box shows each of its faces' directions once; parallel faces within `occluded_distance`
-/// of one plane are one face that something in front cut in two.
-fn two_faces_one_way(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
-    a.iter().any(|(cx, nx)| {
-        b.iter().any(|(cy, ny)| {
-            (nx - ny).norm() < params.parallel
-                && (nx.dot(&(cy - cx)).abs() > params.occluded_distance
-                    || ny.dot(&(cx - cy)).abs() > params.occluded_distance)
+/// Whether joining two objects would give the result faces no one box has: two parallel faces
+/// in different planes (a box shows each of its faces' directions once; parallel faces within
+/// `occluded_distance` of one plane are one face that something in front cut in two), or two
+/// faces meeting at an oblique angle.
+fn faces_of_two_boxes(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
+    // The sine of the angle between two normals: both bounds fold angles past 90 degrees back.
+    let (oblique_from, oblique_to) = (
+        params.oblique.sin(),
+        (std::f32::consts::FRAC_PI_2 - params.oblique).sin(),
+    );
+    let sure = |f: &Face| f.deep >= params.oblique_pixels;
+    a.iter().any(|x| {
+        b.iter().any(|y| {
+            let apart = x.normal.cross(&y.normal).norm();
+            let oblique = params.oblique > 0.0
+                && sure(x)
+                && sure(y)
+                && apart > oblique_from
+                && apart < oblique_to;
+            oblique
+                || (x.normal - y.normal).norm() < params.parallel
+                    && (x.normal.dot(&(y.centre - x.centre)).abs() > params.occluded_distance
+                        || y.normal.dot(&(x.centre - y.centre)).abs() > params.occluded_distance)
         })
     })
 }
@@ -1612,8 +1674,10 @@ mod tests {
         let scores = found(&scene, &SegmentParams::default());
         assert_eq!(scores.predicted, 2, "{scores:?}");
         assert!(scores.mean_iou() > 0.85, "{scores:?}");
+        // The fronts also meet at 60 degrees, which the oblique test refuses on its own.
         let blind = SegmentParams {
             edge_alignment: 0.0,
+            oblique: 0.0,
             ..SegmentParams::default()
         };
         assert_eq!(
@@ -2028,6 +2092,32 @@ mod tests {
             found(&scene, &no_waist).predicted,
             1,
             "one face without the waist test"
+        );
+    }
+
+    #[test]
+    fn two_cubes_of_one_height_turned_differently_whose_tops_touch_are_two_objects() {
+        // The back cube stands turned 55 degrees from the front one, its corner against the
+        // front one's top: region growing makes one face of both tops, and each cube's front
+        // meets it at a convex edge. Together the fronts would meet at 49 degrees.
+        let scene = posed_scene_of(
+            &[
+                (1, [0.0765, 0.1653, 0.0349], [0.07; 3], [90.0, 0.0, 61.0]),
+                (2, [0.0415, 0.0848, 0.0349], [0.07; 3], [-90.0, 0.0, -174.4]),
+            ],
+            640,
+            480,
+        );
+        let apart = found(&scene, &SegmentParams::default());
+        assert_eq!(apart.predicted, 2, "{apart:?}");
+        let any_angle = SegmentParams {
+            oblique: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&scene, &any_angle).predicted,
+            1,
+            "one object when faces may meet at any angle"
         );
     }
 
