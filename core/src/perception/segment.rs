@@ -1070,8 +1070,8 @@ fn edge_score(
 
 /// Whether joining two objects would give the result faces no one box has: two parallel faces
 /// in different planes (a box shows each of its faces' directions once; parallel faces within
-/// `occluded_distance` of one plane are one face that something in front cut in two), or two
-/// faces meeting at an oblique angle.
+/// `occluded_distance` of one plane, the plane of the one with more pixels deep inside it, are
+/// one face that something in front cut in two), or two faces meeting at an oblique angle.
 fn faces_of_two_boxes(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
     // The sine of the angle between two normals: both bounds fold angles past 90 degrees back.
     let (oblique_from, oblique_to) = (
@@ -1079,6 +1079,18 @@ fn faces_of_two_boxes(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
         (std::f32::consts::FRAC_PI_2 - params.oblique).sin(),
     );
     let sure = |f: &Face| f.deep >= params.oblique_pixels;
+    // Judged by the plane of the face with more pixels deep inside it: a small piece's normal
+    // a few degrees off puts a far centroid centimetres from its plane.
+    let one_plane = |x: &Face, y: &Face| {
+        let off = |from: &Face, to: &Face| from.normal.dot(&(to.centre - from.centre)).abs();
+        match x.deep.cmp(&y.deep) {
+            std::cmp::Ordering::Greater => off(x, y) <= params.occluded_distance,
+            std::cmp::Ordering::Less => off(y, x) <= params.occluded_distance,
+            std::cmp::Ordering::Equal => {
+                off(x, y) <= params.occluded_distance && off(y, x) <= params.occluded_distance
+            }
+        }
+    };
     a.iter().any(|x| {
         b.iter().any(|y| {
             let apart = x.normal.cross(&y.normal).norm();
@@ -1087,10 +1099,7 @@ fn faces_of_two_boxes(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
                 && sure(y)
                 && apart > oblique_from
                 && apart < oblique_to;
-            oblique
-                || (x.normal - y.normal).norm() < params.parallel
-                    && (x.normal.dot(&(y.centre - x.centre)).abs() > params.occluded_distance
-                        || y.normal.dot(&(x.centre - y.centre)).abs() > params.occluded_distance)
+            oblique || (x.normal - y.normal).norm() < params.parallel && !one_plane(x, y)
         })
     })
 }
@@ -1630,6 +1639,17 @@ mod tests {
         width: u32,
         height: u32,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        posed_scene_with_noise(boxes, width, height, 3)
+    }
+
+    /// The same under the sensor noise drawn from `noise_seed`: an evaluation scene's noise is
+    /// drawn from its scene seed.
+    fn posed_scene_with_noise(
+        boxes: &[crate::testing::TurnedBox],
+        width: u32,
+        height: u32,
+        noise_seed: u64,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
         let shelf = Shelf::default();
         let camera = Camera::default_for(&shelf, width, height);
         let boxes: Vec<(ObjectId, OrientedBox)> = boxes
@@ -1645,7 +1665,12 @@ mod tests {
                 )
             })
             .collect();
-        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let view = render_noisy(
+            &camera,
+            &shelf,
+            &boxes,
+            Some(&NoiseModel::kinect(noise_seed)),
+        );
         (camera, shelf, view.depth, view.masks)
     }
 
@@ -2119,6 +2144,64 @@ mod tests {
             1,
             "one object when faces may meet at any angle"
         );
+    }
+
+    #[test]
+    fn a_leaning_box_whose_side_a_box_in_front_cuts_in_two_is_one_object() {
+        use super::super::evaluate::as_imported;
+        // Seed 5, scene 34. A flat box lying across the pile hides the middle of a leaning
+        // box's side: the piece above it is small, its normal some 8 degrees off, and by that
+        // normal the large piece's centroid lies more than `occluded_distance` from its plane.
+        // By the large piece's plane the two are one face, and both join the leaning front.
+        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+            &[
+                (
+                    1,
+                    [0.23525, 0.22064, 0.022361],
+                    [0.15, 0.1, 0.045],
+                    [180.0, 0.0, 6.532085],
+                ),
+                (
+                    2,
+                    [0.260812, 0.131874, 0.034768],
+                    [0.07, 0.07, 0.07],
+                    [0.126192, 0.016287, -163.716222],
+                ),
+                (
+                    3,
+                    [0.238561, 0.168352, 0.089323],
+                    [0.18, 0.12, 0.04],
+                    [-179.702968, -0.167947, -113.810057],
+                ),
+                (
+                    4,
+                    [0.13157, 0.20244, 0.074736],
+                    [0.15, 0.1, 0.045],
+                    [-179.991816, 56.258392, 158.093299],
+                ),
+                (
+                    5,
+                    [0.163111, 0.021086, 0.017376],
+                    [0.09, 0.06, 0.035],
+                    [179.9909, -0.00106, -20.529893],
+                ),
+                (
+                    6,
+                    [0.274063, 0.139512, 0.139439],
+                    [0.12, 0.07, 0.06],
+                    [0.218904, -0.220988, -102.343703],
+                ),
+            ],
+            640,
+            480,
+            5_000_049,
+        );
+        // Depth in whole millimetres, as the evaluation scores it.
+        let scene = (camera, shelf, as_imported(&depth), truth);
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 6, "{scores:?}");
+        let leaning = scores.matches.iter().find(|m| m.truth == 4).expect("box 4");
+        assert!(leaning.iou > 0.9, "{scores:?}");
     }
 
     #[test]
