@@ -165,9 +165,10 @@ struct Inside {
     /// Anything else with a return: the background behind the plane, another object in it,
     /// the shelf.
     stray: usize,
-    /// Whether the nearer surfaces cut the two faces apart inside the hull. Two boxes flush
-    /// side by side are joined by the narrow gap between them, which shows the wall behind or
-    /// nothing; a face seen on both sides of an occluder is not.
+    /// Whether the nearer surfaces, and the holes along their edges, cut the two faces apart
+    /// inside the hull. Two boxes flush side by side are joined by the narrow gap between
+    /// them, which shows the wall behind or nothing; a face seen on both sides of an occluder
+    /// is not.
     separated: bool,
     /// The objects whose pixels are the nearer surfaces.
     nearer_objects: HashSet<u32>,
@@ -376,6 +377,9 @@ fn inside(
                     tally.separated = false;
                     return tally;
                 }
+                // A hole beside a nearer surface is the occluder's edge: depth has no return
+                // where its silhouette mixes near and far, and no path runs along it.
+                Cell::Open if four_neighbours(j, gw, gh).any(|n| grid[n] == Cell::Nearer) => {}
                 Cell::Outside | Cell::Nearer => {}
                 _ => {
                     seen[j] = true;

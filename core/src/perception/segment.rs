@@ -2205,6 +2205,50 @@ mod tests {
     }
 
     #[test]
+    fn a_leaning_box_seen_on_both_sides_of_one_in_front_is_one_object() {
+        use super::super::evaluate::as_imported;
+        // Seed 5, scene 92. A box leaning across the front of the pile hides the middle of one
+        // leaning behind it; the faces above and below it touch only through the holes that
+        // the depth has along its edge, which once counted as a gap between two boxes.
+        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+            &[
+                (
+                    1,
+                    [0.091967, 0.114483, 0.029868],
+                    [0.12, 0.07, 0.06],
+                    [0.0, 0.0, 132.557453],
+                ),
+                (
+                    2,
+                    [0.12276, 0.213704, 0.029809],
+                    [0.09, 0.06, 0.035],
+                    [-90.147308, 0.046158, -54.467633],
+                ),
+                (
+                    3,
+                    [0.18312, 0.17097, 0.066704],
+                    [0.15, 0.1, 0.045],
+                    [0.051811, 41.865766, -44.979377],
+                ),
+                (
+                    4,
+                    [0.236358, 0.077663, 0.055829],
+                    [0.15, 0.1, 0.045],
+                    [-179.971184, -28.930176, 134.868951],
+                ),
+            ],
+            640,
+            480,
+            5_000_107,
+        );
+        let scene = (camera, shelf, as_imported(&depth), truth);
+        let scores = found(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 4, "{scores:?}");
+        let hidden = scores.matches.iter().find(|m| m.truth == 3).expect("box 3");
+        assert!(hidden.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
     fn a_pile_whose_fronts_region_growing_joins_into_a_bent_t_is_five_objects() {
         // A flat box lies across the top of a tipped one; region growing grows the lower front
         // into the upper one's, and their rounded edge leaves the T 3 mm from flat, which the
