@@ -155,6 +155,10 @@ impl Piece {
     }
 }
 
+/// How far (pixels, across and down) the edge of a nearer surface reaches: the holes and
+/// mixed points the sensor gives along an occluder's outline.
+const EDGE_BAND: usize = 2;
+
 /// What the pixels inside a hull show, relative to one plane.
 #[derive(Debug, Default, Clone)]
 struct Inside {
@@ -165,8 +169,8 @@ struct Inside {
     /// Anything else with a return: the background behind the plane, another object in it,
     /// the shelf.
     stray: usize,
-    /// Whether the nearer surfaces, and the holes along their edges, cut the two faces apart
-    /// inside the hull. Two boxes flush side by side are joined by the narrow gap between
+    /// Whether the nearer surfaces, with the band of `EDGE_BAND` px along their outline, cut
+    /// the two faces apart inside the hull. Two boxes flush side by side are joined by the narrow gap between
     /// them, which shows the wall behind or nothing; a face seen on both sides of an occluder
     /// is not.
     separated: bool,
@@ -367,6 +371,17 @@ fn inside(
         seen[k] = true;
     }
     tally.separated = true;
+    // The band along a nearer surface's outline is its edge, where depth mixes near and far
+    // into holes and stray points: no path runs along it.
+    let mut edge = vec![false; grid.len()];
+    for k in (0..grid.len()).filter(|&k| grid[k] == Cell::Nearer) {
+        let (x, y) = (k % gw, k / gw);
+        for ny in y.saturating_sub(EDGE_BAND)..=(y + EDGE_BAND).min(gh - 1) {
+            for nx in x.saturating_sub(EDGE_BAND)..=(x + EDGE_BAND).min(gw - 1) {
+                edge[ny * gw + nx] = true;
+            }
+        }
+    }
     while let Some(k) = queue.pop() {
         for j in four_neighbours(k, gw, gh) {
             if seen[j] {
@@ -377,9 +392,7 @@ fn inside(
                     tally.separated = false;
                     return tally;
                 }
-                // A hole beside a nearer surface is the occluder's edge: depth has no return
-                // where its silhouette mixes near and far, and no path runs along it.
-                Cell::Open if four_neighbours(j, gw, gh).any(|n| grid[n] == Cell::Nearer) => {}
+                Cell::Open | Cell::Stray if edge[j] => {}
                 Cell::Outside | Cell::Nearer => {}
                 _ => {
                     seen[j] = true;

@@ -2249,6 +2249,69 @@ mod tests {
     }
 
     #[test]
+    fn a_tipped_box_behind_a_tall_one_is_one_object_around_its_corner() {
+        use super::super::evaluate::as_imported;
+        // Seed 5, scene 197. A tall box hides part of a box standing on its corner behind it;
+        // the front shows above the tall box and right of it, and the two pieces touch round
+        // its top corner only through the holes and mixed points along its edge.
+        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+            &[
+                (
+                    1,
+                    [0.253791, 0.12849, 0.089886],
+                    [0.18, 0.12, 0.04],
+                    [171.094636, 89.963404, 156.10004],
+                ),
+                (
+                    2,
+                    [0.114668, 0.134533, 0.017123],
+                    [0.09, 0.06, 0.035],
+                    [-0.170652, -0.069954, -131.52426],
+                ),
+                (
+                    3,
+                    [0.14128, 0.040113, 0.046424],
+                    [0.07, 0.07, 0.07],
+                    [-90.017713, -25.150424, -159.126888],
+                ),
+                (
+                    4,
+                    [0.051488, 0.14829, 0.057582],
+                    [0.12, 0.07, 0.06],
+                    [136.199757, 12.418289, 84.312839],
+                ),
+                (
+                    5,
+                    [0.051485, 0.041007, 0.034871],
+                    [0.07, 0.07, 0.07],
+                    [-179.996134, -0.004276, -85.68372],
+                ),
+                (
+                    6,
+                    [0.169636, 0.220627, 0.103083],
+                    [0.15, 0.1, 0.045],
+                    [134.619721, -77.267219, 17.433916],
+                ),
+                (
+                    7,
+                    [0.260972, 0.224801, 0.169942],
+                    [0.12, 0.07, 0.06],
+                    [-111.918973, -43.235012, -168.401228],
+                ),
+            ],
+            640,
+            480,
+            5_000_197,
+        );
+        let scene = (camera, shelf, as_imported(&depth), truth);
+        let scores = found(&scene, &SegmentParams::default());
+        // Box 2 shows fewer than `min_object` pixels: six objects to find.
+        assert_eq!(scores.predicted, 6, "{scores:?}");
+        let hidden = scores.matches.iter().find(|m| m.truth == 7).expect("box 7");
+        assert!(hidden.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
     fn a_pile_whose_fronts_region_growing_joins_into_a_bent_t_is_five_objects() {
         // A flat box lies across the top of a tipped one; region growing grows the lower front
         // into the upper one's, and their rounded edge leaves the T 3 mm from flat, which the
