@@ -170,9 +170,9 @@ struct Inside {
     /// the shelf.
     stray: usize,
     /// Whether the nearer surfaces, with the band of `EDGE_BAND` px along their outline, cut
-    /// the two faces apart inside the hull. Two boxes flush side by side are joined by the narrow gap between
-    /// them, which shows the wall behind or nothing; a face seen on both sides of an occluder
-    /// is not.
+    /// the two faces apart inside the hull. Two boxes flush side by side are joined by the
+    /// narrow gap between them, which shows the wall behind or nothing; a face seen on both
+    /// sides of an occluder is not.
     separated: bool,
     /// The objects whose pixels are the nearer surfaces.
     nearer_objects: HashSet<u32>,
