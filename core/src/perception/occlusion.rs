@@ -374,20 +374,12 @@ fn inside(
     // The band along a nearer surface's outline is its edge, where depth mixes near and far
     // into holes and stray points: no path runs along it.
     let mut edge = vec![false; grid.len()];
-    let window = |k: usize, reach: usize| {
+    for k in (0..grid.len()).filter(|&k| grid[k] == Cell::Nearer) {
         let (x, y) = (k % gw, k / gw);
-        (y.saturating_sub(reach)..=(y + reach).min(gh - 1)).flat_map(move |ny| {
-            (x.saturating_sub(reach)..=(x + reach).min(gw - 1)).map(move |nx| ny * gw + nx)
-        })
-    };
-    // From the nearer cells on the outline only: a cell within reach of an inner one is within
-    // reach of one on the outline, or nearer itself.
-    let outline: Vec<usize> = (0..grid.len())
-        .filter(|&k| grid[k] == Cell::Nearer && window(k, 1).any(|j| grid[j] != Cell::Nearer))
-        .collect();
-    for k in outline {
-        for j in window(k, EDGE_BAND) {
-            edge[j] = true;
+        for ny in y.saturating_sub(EDGE_BAND)..=(y + EDGE_BAND).min(gh - 1) {
+            for nx in x.saturating_sub(EDGE_BAND)..=(x + EDGE_BAND).min(gw - 1) {
+                edge[ny * gw + nx] = true;
+            }
         }
     }
     while let Some(k) = queue.pop() {

@@ -1642,8 +1642,7 @@ mod tests {
         posed_scene_with_noise(boxes, width, height, 3)
     }
 
-    /// The same under the sensor noise drawn from `noise_seed`: an evaluation scene's noise is
-    /// drawn from its scene seed.
+    /// The same under the sensor noise drawn from `noise_seed`.
     fn posed_scene_with_noise(
         boxes: &[crate::testing::TurnedBox],
         width: u32,
@@ -1672,6 +1671,19 @@ mod tests {
             Some(&NoiseModel::kinect(noise_seed)),
         );
         (camera, shelf, view.depth, view.masks)
+    }
+
+    /// Scene `scene` of seed `seed` of `cairn eval-segmentation`, as it scores it: its boxes
+    /// at 640 x 480, the noise drawn from the scene's seed, depth in whole millimetres.
+    fn evaluation_scene_of(
+        boxes: &[crate::testing::TurnedBox],
+        seed: u64,
+        scene: u64,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let noise_seed = seed.wrapping_mul(1_000_003).wrapping_add(scene);
+        let (camera, shelf, depth, truth) = posed_scene_with_noise(boxes, 640, 480, noise_seed);
+        let depth = super::super::evaluate::as_imported(&depth);
+        (camera, shelf, depth, truth)
     }
 
     fn found(
@@ -2148,12 +2160,11 @@ mod tests {
 
     #[test]
     fn a_leaning_box_whose_side_a_box_in_front_cuts_in_two_is_one_object() {
-        use super::super::evaluate::as_imported;
         // Seed 5, scene 34. A flat box lying across the pile hides the middle of a leaning
         // box's side: the piece above it is small, its normal some 8 degrees off, and by that
         // normal the large piece's centroid lies more than `occluded_distance` from its plane.
         // By the large piece's plane the two are one face, and both join the leaning front.
-        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+        let scene = evaluation_scene_of(
             &[
                 (
                     1,
@@ -2192,12 +2203,9 @@ mod tests {
                     [0.218904, -0.220988, -102.343703],
                 ),
             ],
-            640,
-            480,
-            5_000_049,
+            5,
+            34,
         );
-        // Depth in whole millimetres, as the evaluation scores it.
-        let scene = (camera, shelf, as_imported(&depth), truth);
         let scores = found(&scene, &SegmentParams::default());
         assert_eq!(scores.predicted, 6, "{scores:?}");
         let leaning = scores.matches.iter().find(|m| m.truth == 4).expect("box 4");
@@ -2206,11 +2214,10 @@ mod tests {
 
     #[test]
     fn a_leaning_box_seen_on_both_sides_of_one_in_front_is_one_object() {
-        use super::super::evaluate::as_imported;
         // Seed 5, scene 92. A box leaning across the front of the pile hides the middle of one
         // leaning behind it; the faces above and below it touch only through the holes that
         // the depth has along its edge, which once counted as a gap between two boxes.
-        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+        let scene = evaluation_scene_of(
             &[
                 (
                     1,
@@ -2237,11 +2244,9 @@ mod tests {
                     [-179.971184, -28.930176, 134.868951],
                 ),
             ],
-            640,
-            480,
-            5_000_107,
+            5,
+            92,
         );
-        let scene = (camera, shelf, as_imported(&depth), truth);
         let scores = found(&scene, &SegmentParams::default());
         assert_eq!(scores.predicted, 4, "{scores:?}");
         let hidden = scores.matches.iter().find(|m| m.truth == 3).expect("box 3");
@@ -2250,11 +2255,10 @@ mod tests {
 
     #[test]
     fn a_tipped_box_behind_a_tall_one_is_one_object_around_its_corner() {
-        use super::super::evaluate::as_imported;
         // Seed 5, scene 197. A tall box hides part of a box standing on its corner behind it;
         // the front shows above the tall box and right of it, and the two pieces touch round
         // its top corner only through the holes and mixed points along its edge.
-        let (camera, shelf, depth, truth) = posed_scene_with_noise(
+        let scene = evaluation_scene_of(
             &[
                 (
                     1,
@@ -2299,11 +2303,9 @@ mod tests {
                     [-111.918973, -43.235012, -168.401228],
                 ),
             ],
-            640,
-            480,
-            5_000_197,
+            5,
+            197,
         );
-        let scene = (camera, shelf, as_imported(&depth), truth);
         let scores = found(&scene, &SegmentParams::default());
         // Box 2 shows fewer than `min_object` pixels: six objects to find.
         assert_eq!(scores.predicted, 6, "{scores:?}");
