@@ -11,7 +11,7 @@ use cairn_core::perception::bag::{self, BagSelection};
 use cairn_core::perception::cloud::{self, Bounds};
 use cairn_core::perception::cluster::euclidean_clusters;
 use cairn_core::perception::depth::{self, CameraFile, DepthScale};
-use cairn_core::perception::evaluate::{as_imported, score_scene};
+use cairn_core::perception::evaluate::{as_imported, evaluation_scene_seed, score_scene};
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
 use cairn_core::plan::replenish::ArrangementClass;
@@ -328,7 +328,7 @@ fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::
         1 => Arrangement::Stacked,
         _ => Arrangement::Random,
     };
-    let scene_seed = seed.wrapping_mul(1_000_003).wrapping_add(k as u64);
+    let scene_seed = evaluation_scene_seed(seed, k as u64);
     let opts = GenerateOptions {
         arrangement,
         objects: 3 + (k * 7 + seed as usize) % 6,

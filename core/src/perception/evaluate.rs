@@ -165,6 +165,12 @@ pub fn visible_truth(masks: &LabelImage, depth: &DepthImage, min_pixels: usize) 
     visible
 }
 
+/// The seed that scene `scene` of an evaluation run with `seed` is generated and its sensor
+/// noise drawn from: each scene is its own, and none repeats another run's.
+pub fn evaluation_scene_seed(seed: u64, scene: u64) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(scene)
+}
+
 /// The depth an import reads of a generated scene: as a scene folder or a 16-bit camera image
 /// holds it, whole millimetres, scaled to metres the way reading one does (times 0.001, which
 /// is not always the same float as over 1000), so that a saved scene imports bit for bit as

@@ -1680,9 +1680,10 @@ mod tests {
         seed: u64,
         scene: u64,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
-        let noise_seed = seed.wrapping_mul(1_000_003).wrapping_add(scene);
+        use super::super::evaluate::{as_imported, evaluation_scene_seed};
+        let noise_seed = evaluation_scene_seed(seed, scene);
         let (camera, shelf, depth, truth) = posed_scene_with_noise(boxes, 640, 480, noise_seed);
-        let depth = super::super::evaluate::as_imported(&depth);
+        let depth = as_imported(&depth);
         (camera, shelf, depth, truth)
     }
 
