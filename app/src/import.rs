@@ -351,6 +351,8 @@ struct ScoredScene {
     objects: usize,
     found: usize,
     flush_pairs: Vec<(ObjectId, ObjectId)>,
+    joined: Vec<Vec<ObjectId>>,
+    split: Vec<ObjectId>,
 }
 
 pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
@@ -388,6 +390,10 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     // Scenes holding goods that stand flush, and how many of those came out right: depth has
     // no seam between such goods, so they bound what depth alone can count.
     let (mut flush, mut flush_right) = (0usize, 0usize);
+    // A right count can hide a join cancelled by a split or by a stray piece: scenes where
+    // found objects hold most of two true ones, where true ones hold most of two found ones,
+    // and where every true object came out alone.
+    let (mut joined, mut split, mut apart) = (0usize, 0usize, 0usize);
     for (k, r) in results.into_iter().enumerate() {
         let (arrangement, s) = r?;
         let iou = s.masks.mean_iou();
@@ -396,6 +402,11 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         objects += s.masks.matches.len();
         too_few += usize::from(s.masks.predicted < s.masks.matches.len());
         too_many += usize::from(s.masks.predicted > s.masks.matches.len());
+        joined += usize::from(!s.masks.joined.is_empty());
+        split += usize::from(!s.masks.split.is_empty());
+        apart += usize::from(
+            s.masks.count_right() && s.masks.joined.is_empty() && s.masks.split.is_empty(),
+        );
         if !s.flush_pairs.is_empty() {
             flush += 1;
             flush_right += usize::from(s.masks.count_right());
@@ -410,6 +421,8 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             objects: s.masks.matches.len(),
             found: s.masks.predicted,
             flush_pairs: s.flush_pairs.clone(),
+            joined: s.masks.joined.clone(),
+            split: s.masks.split.clone(),
         });
         for b in &s.boxes {
             centre.push(b.centre_error * 1000.0);
@@ -470,6 +483,9 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "count_accuracy": right as f64 / n,
         "scenes_too_few": too_few,
         "scenes_too_many": too_many,
+        "scenes_joined": joined,
+        "scenes_split": split,
+        "every_object_apart": apart as f64 / n,
         "scenes_with_flush_goods": flush,
         "flush_scenes_right": flush_right,
         "count_accuracy_without_flush": (right - flush_right) as f64 / (args.scenes - flush).max(1) as f64,
@@ -486,22 +502,24 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         })).collect::<Vec<_>>(),
         "worst": worst.iter().take(args.worst).map(|w| json!({
             "scene": w.scene, "mean_iou": w.mean_iou, "objects": w.objects, "found": w.found,
-            "flush_pairs": w.flush_pairs,
+            "flush_pairs": w.flush_pairs, "joined": w.joined, "split": w.split,
         })).collect::<Vec<_>>(),
     });
     if args.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         println!(
-            "{} scenes, {} objects ({}): mean mask IoU {:.3}, right count in {:.1} % of scenes; \
-             box centre error median {:.1} mm, angle error median {:.1} deg; arrangement \
-             classes right for {:.1} % of objects; {} scenes hold goods standing flush \
+            "{} scenes, {} objects ({}): mean mask IoU {:.3}, right count in {:.1} % of scenes, \
+             every object found alone in {:.1} %; box centre error median {:.1} mm, angle \
+             error median {:.1} deg; arrangement classes right for {:.1} % of objects; {} \
+             scenes hold goods standing flush \
              ({} of them counted right), {:.1} % right among the others",
             args.scenes,
             objects,
             params.method.name(),
             iou_sum / n,
             100.0 * right as f64 / n,
+            100.0 * apart as f64 / n,
             median(&mut centre),
             median(&mut angle),
             100.0 * class_right as f64 / class_total.max(1) as f64,

@@ -220,6 +220,11 @@ fn segmentation_scores_say_which_way_counts_go_wrong_and_keep_the_worst() {
     let wrong = doc["scenes_too_few"].as_u64().unwrap() + doc["scenes_too_many"].as_u64().unwrap();
     let right = doc["count_accuracy"].as_f64().unwrap() * 4.0;
     assert_eq!(wrong as f64 + right, 4.0, "{doc}");
+    // A scene counts as every object apart only where its count is right too.
+    assert!(
+        doc["every_object_apart"].as_f64().unwrap() * 4.0 <= right,
+        "{doc}"
+    );
     // Scenes with goods standing flush are counted apart, and the rest scored on their own.
     let flush = doc["scenes_with_flush_goods"].as_u64().unwrap() as f64;
     let flush_right = doc["flush_scenes_right"].as_u64().unwrap() as f64;
@@ -256,4 +261,17 @@ fn segmentation_scores_say_which_way_counts_go_wrong_and_keep_the_worst() {
     .unwrap();
     assert_eq!(split["scenes_too_few"], 0, "{split}");
     assert!(split["scenes_too_many"].as_u64().unwrap() >= 1, "{split}");
+    // The worst scenes say which true objects came apart.
+    let worst = split["worst"].as_array().unwrap();
+    assert!(
+        worst
+            .iter()
+            .any(|w| !w["split"].as_array().unwrap().is_empty()),
+        "{split}"
+    );
+    for w in worst {
+        assert!(w["joined"].as_array().unwrap().is_empty(), "{split}");
+    }
+    assert_eq!(split["scenes_joined"], 0, "{split}");
+    assert_eq!(split["every_object_apart"], 0.0, "{split}");
 }

@@ -23,6 +23,12 @@ pub struct MaskScores {
     pub matches: Vec<MaskMatch>,
     /// Objects the segmentation found.
     pub predicted: usize,
+    /// True objects found as one: each list (ascending) holds the true objects most of whose
+    /// pixels lie in one found object, where there are two or more.
+    pub joined: Vec<Vec<ObjectId>>,
+    /// True objects found as two or more: those holding most of the pixels of at least two
+    /// found objects (ascending).
+    pub split: Vec<ObjectId>,
 }
 
 impl MaskScores {
@@ -74,7 +80,34 @@ pub fn match_masks(truth: &LabelImage, predicted: &LabelImage) -> MaskScores {
     }
     let mut ids: Vec<ObjectId> = area_t.keys().copied().collect();
     ids.sort_unstable();
+    // Which way a wrong count went, object by object: a found object holding most of two true
+    // ones joined them, and a true object holding most of two found ones was split.
+    let mut holds: BTreeMap<ObjectId, Vec<ObjectId>> = BTreeMap::new();
+    let mut pieces: BTreeMap<ObjectId, usize> = BTreeMap::new();
+    for (&(t, p), &n) in &overlap {
+        if 2 * n > area_t[&t] {
+            holds.entry(p).or_default().push(t);
+        }
+        if 2 * n > area_p[&p] {
+            *pieces.entry(t).or_default() += 1;
+        }
+    }
+    let mut joined: Vec<Vec<ObjectId>> = holds
+        .into_values()
+        .filter(|truths| truths.len() >= 2)
+        .map(|mut truths| {
+            truths.sort_unstable();
+            truths
+        })
+        .collect();
+    joined.sort_unstable();
     MaskScores {
+        joined,
+        split: pieces
+            .into_iter()
+            .filter(|&(_, n)| n >= 2)
+            .map(|(t, _)| t)
+            .collect(),
         matches: ids
             .into_iter()
             .map(|t| {
@@ -328,6 +361,30 @@ mod tests {
         assert!((scores.matches[0].iou - 5.0 / 6.0).abs() < 1e-12);
         assert_eq!(scores.matches[1].predicted, None);
         assert!((scores.mean_iou() - 5.0 / 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_join_and_a_split_that_cancel_are_both_reported() {
+        // Objects 1 and 2 come out as one, object 3 as two: the count is right, the scene is
+        // not.
+        let mut truth = LabelImage::new(12, 1);
+        let mut pred = LabelImage::new(12, 1);
+        for x in 0..12 {
+            truth.put_pixel(x, 0, Luma([1 + x as u16 / 4]));
+            let found = match x {
+                0..8 => 7,
+                8..10 => 8,
+                _ => 9,
+            };
+            pred.put_pixel(x, 0, Luma([found]));
+        }
+        let scores = match_masks(&truth, &pred);
+        assert!(scores.count_right());
+        assert_eq!(scores.joined, vec![vec![1, 2]]);
+        assert_eq!(scores.split, vec![3]);
+        // Found as they are, nothing is joined or split.
+        let same = match_masks(&truth, &truth);
+        assert!(same.joined.is_empty() && same.split.is_empty(), "{same:?}");
     }
 
     #[test]
