@@ -404,9 +404,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         too_many += usize::from(s.masks.predicted > s.masks.matches.len());
         joined += usize::from(!s.masks.joined.is_empty());
         split += usize::from(!s.masks.split.is_empty());
-        apart += usize::from(
-            s.masks.count_right() && s.masks.joined.is_empty() && s.masks.split.is_empty(),
-        );
+        apart += usize::from(s.masks.every_object_apart());
         if !s.flush_pairs.is_empty() {
             flush += 1;
             flush_right += usize::from(s.masks.count_right());

@@ -43,6 +43,12 @@ impl MaskScores {
     pub fn count_right(&self) -> bool {
         self.predicted == self.matches.len()
     }
+
+    /// Whether every true object came out as an object of its own: the count is right and
+    /// nothing was joined or split (a right count alone can be a join and a split cancelling).
+    pub fn every_object_apart(&self) -> bool {
+        self.count_right() && self.joined.is_empty() && self.split.is_empty()
+    }
 }
 
 /// Matches true and predicted instances one to one, greedily by IoU (highest first); pairs that
