@@ -42,6 +42,12 @@ const MAX_STEP_FACE_RMS: f64 = 0.008;
 const MIN_STEP_GAIN: f64 = 0.3;
 /// Width in cells of the strips either side of a step cut whose heights must differ.
 const STEP_STRIP: usize = 3;
+/// Sides of a face's outline this close to square with each other run along one box's axes,
+/// radians, four times over (see `grid_axis`): about five degrees.
+const OUTLINE_ALIGNED: f64 = 4.0 * 5.0 * std::f64::consts::PI / 180.0;
+/// How much more of a face's outline must run along other axes than along its smallest
+/// rectangle's for the grid to follow them.
+const OUTLINE_GAIN: f64 = 1.3;
 /// How deep cuts go: a face is cut, and each of its parts may be cut once more.
 const MAX_CUTS: usize = 2;
 
@@ -65,7 +71,7 @@ impl Cell {
     }
 }
 
-/// A face's pixels laid on a grid in its plane, the grid's axes along its tightest rectangle.
+/// A face's pixels laid on a grid in its plane, the grid's axes along its boxes' sides.
 struct FaceGrid {
     nu: usize,
     nv: usize,
@@ -248,17 +254,27 @@ impl FaceGrid {
     }
 
     /// The range around the filled cells inside `within`, leaving out rows and columns with
-    /// fewer than `min_run` of them: a few pixels of an edge, or noise, are no part of a box.
+    /// no run of `min_run` of them: a few pixels of an edge, or noise, are no part of a box.
     /// None when nothing is left.
     fn tight(&self, within: Range, min_run: usize) -> Option<Range> {
+        // The longest run of filled cells along each row and column: scattered cells of
+        // another surface's edge make no run.
         let mut rows = vec![0usize; within.v1 - within.v0];
         let mut columns = vec![0usize; within.u1 - within.u0];
+        let mut column_runs = vec![0usize; within.u1 - within.u0];
         for v in within.v0..within.v1 {
+            let mut run = 0;
             for u in within.u0..within.u1 {
+                let k = u - within.u0;
                 if self.cell(u, v).filled > 0 {
-                    rows[v - within.v0] += 1;
-                    columns[u - within.u0] += 1;
+                    run += 1;
+                    column_runs[k] += 1;
+                } else {
+                    run = 0;
+                    column_runs[k] = 0;
                 }
+                rows[v - within.v0] = rows[v - within.v0].max(run);
+                columns[k] = columns[k].max(column_runs[k]);
             }
         }
         let span = |counts: &[usize]| {
@@ -286,10 +302,12 @@ impl FaceGrid {
         n
     }
 
-    /// Open cells in the strips of `part` beside its rectangle `tight` that are notches: at
-    /// least `min_side` cells across both ways and mostly open. Thin strips along an edge are
-    /// the edge's noise, not space between two boxes.
-    fn notches(&self, part: Range, tight: Range, min_side: usize) -> usize {
+    /// Open cells in the strips of `part` beside its rectangle `tight`, within `around` (the
+    /// rectangle around both parts of a cut), that are notches: at least `min_side` cells
+    /// across both ways, with more open cells than hidden ones and twice as many as filled.
+    /// Thin strips along an edge are the edge's noise, not space between two boxes; hidden
+    /// cells say nothing either way, and open space outside both parts is no notch of theirs.
+    fn notches(&self, part: Range, tight: Range, around: Range, min_side: usize) -> usize {
         let strips = [
             Range {
                 u1: tight.u0,
@@ -314,11 +332,30 @@ impl FaceGrid {
         ];
         strips
             .iter()
+            .map(|s| Range {
+                u0: s.u0.max(around.u0),
+                u1: s.u1.min(around.u1),
+                v0: s.v0.max(around.v0),
+                v1: s.v1.min(around.v1),
+            })
             .filter(|s| s.u1 >= s.u0 + min_side && s.v1 >= s.v0 + min_side)
-            .map(|s| (self.count_open(*s), s.area()))
-            .filter(|&(open, area)| 2 * open >= area)
+            .map(|s| (self.count_open(s), self.count_seen(s)))
+            .filter(|&(open, (filled, hidden))| open >= 2 * filled && open >= hidden)
             .map(|(open, _)| open)
             .sum()
+    }
+
+    /// Filled cells in a range, and cells hidden without being filled or open.
+    fn count_seen(&self, range: Range) -> (usize, usize) {
+        let (mut filled, mut hidden) = (0, 0);
+        for v in range.v0..range.v1 {
+            for u in range.u0..range.u1 {
+                let c = self.cell(u, v);
+                filled += usize::from(c.filled > 0);
+                hidden += usize::from(c.filled == 0 && c.hidden > 0);
+            }
+        }
+        (filled, hidden)
     }
 
     fn count_filled(&self, range: Range) -> usize {
@@ -340,6 +377,7 @@ impl FaceGrid {
         let whole = self.tight(part, min_run)?;
         let min_open = (f64::from(params.notch_share) * self.count_filled(whole) as f64)
             .max(MIN_NOTCH_AREA / (CELL * CELL));
+        let filled_whole = self.count_filled(whole);
         let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
         let mut best_step: Option<(f64, Range, Range)> = None;
         let mut consider = |a: Range, b: Range, across_u: bool| {
@@ -363,12 +401,24 @@ impl FaceGrid {
             }
             // Open notches the two rectangles leave out are explained by the cut; open cells
             // inside either rectangle speak against it.
-            let explained = self.notches(a, ta, min_run) + self.notches(b, tb, min_run);
+            let around = Range {
+                u0: ta.u0.min(tb.u0),
+                u1: ta.u1.max(tb.u1),
+                v0: ta.v0.min(tb.v0),
+                v1: ta.v1.max(tb.v1),
+            };
+            let explained =
+                self.notches(a, ta, around, min_run) + self.notches(b, tb, around, min_run);
             let against = self.count_open(ta) + self.count_open(tb);
             let score = explained.saturating_sub(2 * against);
             // Of cuts that explain as much, the one whose rectangles cover least lies on the
-            // seam (eq. 2's measure, in the plane).
-            let key = (score, std::cmp::Reverse(ta.area() + tb.area()));
+            // seam (eq. 2's measure, in the plane); a filled cell neither covers counts
+            // twice, as a cut a row off the seam leaves the row's end out.
+            let uncovered = filled_whole - self.count_filled(ta) - self.count_filled(tb);
+            let key = (
+                score,
+                std::cmp::Reverse(ta.area() + tb.area() + 2 * uncovered),
+            );
             if (score as f64) >= min_open && best.is_none_or(|(k, _, _)| key > k) {
                 best = Some((key, a, b));
             }
@@ -591,6 +641,47 @@ fn rectangle_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
     best.1
 }
 
+/// The axes a face's grid is laid along: those of the boxes whose fronts make up the face.
+/// For one box's front that is a side of the smallest rectangle around the face. For an L or
+/// a T of fronts turned alike, that rectangle can lie along the edge that bridges the notch,
+/// and then most of the outline runs along other axes, which are taken instead.
+fn grid_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
+    // Directions are compared four times over, so that sides square to each other agree.
+    let edges: Vec<(f64, f64)> = (0..hull.len())
+        .filter_map(|i| {
+            let edge = hull[(i + 1) % hull.len()] - hull[i];
+            let length = edge.norm();
+            (length > 1e-12).then(|| (4.0 * edge.y.atan2(edge.x), length))
+        })
+        .collect();
+    // The length of outline along an axis, and the axis those sides run along on average.
+    let along = |angle: f64| {
+        let (mut sum, mut aligned) = (Vector2::zeros(), 0.0);
+        for &(other, length) in &edges {
+            if (other - angle).cos() >= OUTLINE_ALIGNED.cos() {
+                sum += Vector2::new(other.cos(), other.sin()) * length;
+                aligned += length;
+            }
+        }
+        (aligned, sum.y.atan2(sum.x) / 4.0)
+    };
+    let rectangle = rectangle_axis(hull);
+    let (rectangle_aligned, _) = along(4.0 * rectangle.y.atan2(rectangle.x));
+    let (outline_aligned, outline) =
+        edges
+            .iter()
+            .map(|&(angle, _)| along(angle))
+            .fold(
+                (0.0, 0.0),
+                |best, next| if next.0 > best.0 { next } else { best },
+            );
+    if outline_aligned > OUTLINE_GAIN * rectangle_aligned {
+        Vector2::new(outline.cos(), outline.sin())
+    } else {
+        rectangle
+    }
+}
+
 /// Lays one face on a grid in its plane and marks what the camera sees in the rest of its
 /// rectangle. None when the face is too small or not flat.
 fn face_grid(
@@ -617,7 +708,7 @@ fn face_grid(
         .iter()
         .map(|p| Point2::new((p - centroid).dot(&e1), (p - centroid).dot(&e2)))
         .collect();
-    let axis = rectangle_axis(&convex_hull(flat));
+    let axis = grid_axis(&convex_hull(flat));
     let (u_dir, v_dir) = (e1 * axis.x + e2 * axis.y, e1 * -axis.y + e2 * axis.x);
     let to_grid =
         |p: &Point3<f64>| Vector2::new((p - centroid).dot(&u_dir), (p - centroid).dot(&v_dir));
@@ -922,5 +1013,103 @@ fn reassign_other_faces(
     // What borders no part stays with the object.
     for l in labels.iter_mut().filter(|l| **l == WAITING) {
         *l = object;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The angle of an axis in degrees, taken modulo a right angle.
+    fn square_angle(axis: Vector2<f64>) -> f64 {
+        axis.y.atan2(axis.x).to_degrees().rem_euclid(90.0)
+    }
+
+    #[test]
+    fn a_grid_lies_along_two_boxes_turned_alike_with_a_corner_hidden() {
+        // A 70 mm cube flush with the top of a 60 x 120 mm front beside it, both turned 34
+        // degrees in their plane. Goods in front hide the tall front's far corner along a
+        // line at 45 degrees to both, so the smallest rectangle around what is seen lies along
+        // that line.
+        let (turn_c, turn_s) = (34f64.to_radians().cos(), 34f64.to_radians().sin());
+        let hidden_normal = Vector2::new(1.0, 1.0).normalize();
+        let mut points = Vec::new();
+        for (x0, x1, y0, y1) in [(0.0, 0.07, 0.05, 0.12), (0.07, 0.13, 0.0, 0.12)] {
+            for i in 0..=30 {
+                for j in 0..=50 {
+                    let x = x0 + (x1 - x0) * f64::from(i) / 30.0;
+                    let y = y0 + (y1 - y0) * f64::from(j) / 50.0;
+                    if hidden_normal.dot(&Vector2::new(x, y)) <= 0.117 {
+                        points.push(Point2::new(
+                            x * turn_c - y * turn_s,
+                            x * turn_s + y * turn_c,
+                        ));
+                    }
+                }
+            }
+        }
+        let hull = convex_hull(points);
+        let off_by = |axis| {
+            let d = (square_angle(axis) - 34.0).abs();
+            d.min(90.0 - d)
+        };
+        assert!(
+            off_by(rectangle_axis(&hull)) > 5.0,
+            "the rectangle is turned"
+        );
+        assert!(
+            off_by(grid_axis(&hull)) < 1.0,
+            "{}",
+            square_angle(grid_axis(&hull))
+        );
+    }
+
+    #[test]
+    fn a_grid_lies_along_the_smallest_rectangle_around_one_box() {
+        let (c, s) = (20f64.to_radians().cos(), 20f64.to_radians().sin());
+        let corners = [(0.0, 0.0), (0.09, 0.0), (0.09, 0.035), (0.0, 0.035)];
+        let hull = convex_hull(
+            corners
+                .iter()
+                .map(|&(x, y)| Point2::new(x * c - y * s, x * s + y * c))
+                .collect(),
+        );
+        assert!((square_angle(grid_axis(&hull)) - 20.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn scattered_cells_beside_a_face_are_no_part_of_its_rectangle() {
+        // A 10 x 10 block of filled cells; two columns beyond it hold five cells each, one
+        // column scattered (another surface's edge) and one a run (a box's narrow side).
+        let (nu, nv) = (14, 10);
+        let mut cells = vec![Cell::default(); nu * nv];
+        let mut fill = |u: usize, v: usize| cells[v * nu + u].filled = 1;
+        for v in 0..10 {
+            for u in 0..10 {
+                fill(u, v);
+            }
+        }
+        for v in [0, 2, 4, 6, 8] {
+            fill(13, v);
+        }
+        let grid = |cells: Vec<Cell>| FaceGrid {
+            nu,
+            nv,
+            cells,
+            notches_judged: false,
+            cell_of: Vec::new(),
+        };
+        let all = Range {
+            u0: 0,
+            u1: nu,
+            v0: 0,
+            v1: nv,
+        };
+        let scattered = grid(cells.clone()).tight(all, min_run());
+        assert_eq!(scattered.map(|r| r.u1), Some(10));
+        for v in 2..7 {
+            cells[v * nu + 12].filled = 1;
+        }
+        assert_eq!(grid(cells).tight(all, min_run()).map(|r| r.u1), Some(13));
     }
 }

@@ -1674,16 +1674,19 @@ mod tests {
     }
 
     /// Scene `scene` of seed `seed` of `cairn eval-segmentation`, as it scores it: its boxes
-    /// at 640 x 480, the noise drawn from the scene's seed, depth in whole millimetres.
+    /// at 640 x 480, the noise drawn from the scene's seed, depth in whole millimetres, and
+    /// only the objects it counts.
     fn evaluation_scene_of(
         boxes: &[crate::testing::TurnedBox],
         seed: u64,
         scene: u64,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
-        use super::super::evaluate::{as_imported, evaluation_scene_seed};
+        use super::super::evaluate::{as_imported, evaluation_scene_seed, visible_truth};
         let noise_seed = evaluation_scene_seed(seed, scene);
         let (camera, shelf, depth, truth) = posed_scene_with_noise(boxes, 640, 480, noise_seed);
         let depth = as_imported(&depth);
+        // As the evaluation does, objects hidden all but a few pixels are not counted.
+        let truth = visible_truth(&truth, &depth, SegmentParams::default().min_object);
         (camera, shelf, depth, truth)
     }
 
@@ -2450,6 +2453,98 @@ mod tests {
         let seen = found(&scene, &SegmentParams::default());
         assert_eq!(seen.predicted, 2, "{seen:?}");
         assert!(seen.mean_iou() > 0.9, "{seen:?}");
+    }
+
+    #[test]
+    fn boxes_leaning_alike_with_fronts_in_one_plane_are_cut_along_their_seam() {
+        // Seed 5, scene 97. Two boxes lean 37 and 32 degrees, their fronts in one plane and
+        // together no rectangle. The smallest rectangle around both fronts is turned from
+        // either box, so a grid laid along it had no line on their seam.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.23575, 0.150767, 0.062011],
+                    [0.18, 0.12, 0.04],
+                    [-82.046534, -0.023706, -6.136445],
+                ),
+                (
+                    2,
+                    [0.159249, 0.227252, 0.083076],
+                    [0.15, 0.1, 0.045],
+                    [171.028746, -36.921421, -179.980585],
+                ),
+                (
+                    3,
+                    [0.192279, 0.21368, 0.128241],
+                    [0.12, 0.07, 0.06],
+                    [-111.923995, -31.723411, -157.319592],
+                ),
+            ],
+            5,
+            97,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
+    }
+
+    #[test]
+    fn a_turned_box_beside_open_space_that_no_cut_explains_is_one_object() {
+        // Seed 2, scene 86. A long box lies turned 57 degrees about its length; the camera
+        // sees past it on one side, along its whole front. Cut anywhere, one part's rectangle
+        // stops a cell short of the other's, and the open strip beside it once counted as a
+        // notch, though it lies outside the rectangle around both parts.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.166741, 0.050285, 0.02984],
+                    [0.12, 0.07, 0.06],
+                    [-0.013931, -0.030639, -0.179208],
+                ),
+                (
+                    2,
+                    [0.102257, 0.108427, 0.060959],
+                    [0.18, 0.12, 0.04],
+                    [-56.568961, 0.002493, 0.547542],
+                ),
+                (
+                    3,
+                    [0.274135, 0.124519, 0.034875],
+                    [0.07, 0.07, 0.07],
+                    [0.0; 3],
+                ),
+                (
+                    4,
+                    [0.17087, 0.17605, 0.033285],
+                    [0.09, 0.06, 0.035],
+                    [-74.470761, -0.166962, -0.237236],
+                ),
+                (
+                    5,
+                    [0.143493, 0.166577, 0.097267],
+                    [0.18, 0.12, 0.04],
+                    [-25.384924, -0.107507, 0.237349],
+                ),
+                (
+                    6,
+                    [0.180633, 0.250005, 0.034854],
+                    [0.12, 0.07, 0.06],
+                    [-90.139609, -0.066159, 0.104247],
+                ),
+                (
+                    7,
+                    [0.103966, 0.249925, 0.127276],
+                    [0.18, 0.12, 0.04],
+                    [-90.167106, -17.67223, -0.257881],
+                ),
+            ],
+            2,
+            86,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
     }
 
     /// Objects found in `boxes` rendered with noise, with colour (`colour_jump` 0.04) and
