@@ -2457,9 +2457,10 @@ mod tests {
 
     #[test]
     fn boxes_leaning_alike_with_fronts_in_one_plane_are_cut_along_their_seam() {
-        // Seed 5, scene 97. Two boxes lean 37 and 32 degrees, their fronts in one plane and
-        // together no rectangle. The smallest rectangle around both fronts is turned from
-        // either box, so a grid laid along it had no line on their seam.
+        // Seed 5, scene 97. Two boxes lean 37 and 32 degrees, their fronts nearly in one
+        // plane and together no rectangle. A box lying in front hides their lower corners
+        // along a line square to neither; the smallest rectangle around what shows lies
+        // along that line, so a grid laid along it had no line on their seam.
         let scene = evaluation_scene_of(
             &[
                 (
