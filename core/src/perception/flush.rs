@@ -803,8 +803,8 @@ fn face_grid(
     Some(grid)
 }
 
-/// Rows and columns with fewer filled cells than this are no part of a box's rectangle, and
-/// notches are at least this many cells across.
+/// Rows and columns without a run of this many filled cells are no part of a box's
+/// rectangle, and notches are at least this many cells across.
 fn min_run() -> usize {
     (MIN_PART_SIDE / CELL).ceil() as usize / 2
 }
