@@ -69,6 +69,16 @@ impl Cell {
     fn is_open(&self) -> bool {
         self.filled == 0 && self.open > 0 && self.hidden == 0
     }
+
+    fn is_filled(&self) -> bool {
+        self.filled > 0
+    }
+
+    /// Off the face, with something seen in front of the plane or on it (open pixels too or
+    /// not): what lies behind is unknown.
+    fn is_hidden(&self) -> bool {
+        self.filled == 0 && self.hidden > 0
+    }
 }
 
 /// A face's pixels laid on a grid in its plane, the grid's axes along its boxes' sides.
@@ -292,11 +302,12 @@ impl FaceGrid {
         })
     }
 
-    fn count_open(&self, range: Range) -> usize {
+    /// The cells of a range that are `which`.
+    fn count(&self, range: Range, which: fn(&Cell) -> bool) -> usize {
         let mut n = 0;
         for v in range.v0..range.v1 {
             for u in range.u0..range.u1 {
-                n += usize::from(self.cell(u, v).is_open());
+                n += usize::from(which(self.cell(u, v)));
             }
         }
         n
@@ -339,33 +350,13 @@ impl FaceGrid {
                 v1: s.v1.min(around.v1),
             })
             .filter(|s| s.u1 >= s.u0 + min_side && s.v1 >= s.v0 + min_side)
-            .map(|s| (self.count_open(s), self.count_seen(s)))
-            .filter(|&(open, (filled, hidden))| open >= 2 * filled && open >= hidden)
-            .map(|(open, _)| open)
+            .map(|s| {
+                let open = self.count(s, Cell::is_open);
+                let notch = open >= 2 * self.count(s, Cell::is_filled)
+                    && open >= self.count(s, Cell::is_hidden);
+                if notch { open } else { 0 }
+            })
             .sum()
-    }
-
-    /// Filled cells in a range, and cells hidden without being filled or open.
-    fn count_seen(&self, range: Range) -> (usize, usize) {
-        let (mut filled, mut hidden) = (0, 0);
-        for v in range.v0..range.v1 {
-            for u in range.u0..range.u1 {
-                let c = self.cell(u, v);
-                filled += usize::from(c.filled > 0);
-                hidden += usize::from(c.filled == 0 && c.hidden > 0);
-            }
-        }
-        (filled, hidden)
-    }
-
-    fn count_filled(&self, range: Range) -> usize {
-        let mut n = 0;
-        for v in range.v0..range.v1 {
-            for u in range.u0..range.u1 {
-                n += usize::from(self.cell(u, v).filled > 0);
-            }
-        }
-        n
     }
 
     /// The best cut of the filled cells inside `part` along one grid line: the two parts'
@@ -375,9 +366,9 @@ impl FaceGrid {
         let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
         let min_run = min_run();
         let whole = self.tight(part, min_run)?;
-        let min_open = (f64::from(params.notch_share) * self.count_filled(whole) as f64)
+        let filled_whole = self.count(whole, Cell::is_filled);
+        let min_open = (f64::from(params.notch_share) * filled_whole as f64)
             .max(MIN_NOTCH_AREA / (CELL * CELL));
-        let filled_whole = self.count_filled(whole);
         let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
         let mut best_step: Option<(f64, Range, Range)> = None;
         let mut consider = |a: Range, b: Range, across_u: bool| {
@@ -409,12 +400,13 @@ impl FaceGrid {
             };
             let explained =
                 self.notches(a, ta, around, min_run) + self.notches(b, tb, around, min_run);
-            let against = self.count_open(ta) + self.count_open(tb);
+            let against = self.count(ta, Cell::is_open) + self.count(tb, Cell::is_open);
             let score = explained.saturating_sub(2 * against);
             // Of cuts that explain as much, the one whose rectangles cover least lies on the
             // seam (eq. 2's measure, in the plane); a filled cell neither covers counts
             // twice, as a cut a row off the seam leaves the row's end out.
-            let uncovered = filled_whole - self.count_filled(ta) - self.count_filled(tb);
+            let uncovered =
+                filled_whole - self.count(ta, Cell::is_filled) - self.count(tb, Cell::is_filled);
             let key = (
                 score,
                 std::cmp::Reverse(ta.area() + tb.area() + 2 * uncovered),
@@ -756,7 +748,7 @@ fn face_grid(
         },
         min_run(),
     )?;
-    let filled = grid.count_filled(whole) as f64;
+    let filled = grid.count(whole, Cell::is_filled) as f64;
     let room = whole.area() as f64 - filled;
     if rms > MAX_FACE_RMS
         || params.notch_share <= 0.0
