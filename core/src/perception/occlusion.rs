@@ -159,6 +159,25 @@ impl Piece {
 /// mixed points the sensor gives along an occluder's outline.
 const EDGE_BAND: usize = 2;
 
+/// How far (pixels, across and down) from a face the band its box's next face takes of its
+/// edge reaches.
+const OWN_BAND: usize = 3;
+
+/// The cells of a `width`-wide grid of `height` rows within `band` cells, across and down, of
+/// a cell that `picked` chooses.
+fn within(picked: impl Fn(usize) -> bool, width: usize, height: usize, band: usize) -> Vec<bool> {
+    let mut near = vec![false; width * height];
+    for k in (0..width * height).filter(|&k| picked(k)) {
+        let (x, y) = (k % width, k / width);
+        for ny in y.saturating_sub(band)..=(y + band).min(height - 1) {
+            for nx in x.saturating_sub(band)..=(x + band).min(width - 1) {
+                near[ny * width + nx] = true;
+            }
+        }
+    }
+    near
+}
+
 /// What the pixels inside a hull show, relative to one plane.
 #[derive(Debug, Default, Clone)]
 struct Inside {
@@ -167,7 +186,8 @@ struct Inside {
     /// Surfaces nearer to the camera than the plane: what hides the gap.
     nearer: usize,
     /// Anything else with a return: the background behind the plane, another object in it,
-    /// the shelf.
+    /// the shelf. Not the band of the two faces' edges that their objects' other faces took
+    /// (see `OWN_BAND`).
     stray: usize,
     /// Whether the nearer surfaces, with the band of `EDGE_BAND` px along their outline, cut
     /// the two faces apart inside the hull. Two boxes flush side by side are joined by the
@@ -361,7 +381,25 @@ fn inside(
             }
         }
     }
-    tally.stray = grid.iter().filter(|&&c| c == Cell::Stray).count();
+    // Where a face meets its box's next face, smoothing mixes their normals and region
+    // growing gives a band of the face's edge to the next face. Along the hull's outline, the
+    // two objects' own pixels near the faces are that band, not something else in the plane.
+    // Deeper inside, they are another face the outline reaches past: the side of a box whose
+    // front ends where the other piece goes on.
+    let near_face = within(|k| matches!(grid[k], Cell::Object(_)), gw, gh, OWN_BAND);
+    let near_outline = within(|k| grid[k] == Cell::Outside, gw, gh, OWN_BAND);
+    let on_border = |k: usize| {
+        let (x, y) = (k % gw, k / gw);
+        x.min(y) < OWN_BAND || x + OWN_BAND >= gw || y + OWN_BAND >= gh
+    };
+    tally.stray = (0..grid.len())
+        .filter(|&k| {
+            let own_edge = near_face[k]
+                && (near_outline[k] || on_border(k))
+                && own_objects.contains(&labels[pixel(k)]);
+            grid[k] == Cell::Stray && !own_edge
+        })
+        .count();
     // Flood from the first object through everything but nearer surfaces.
     let mut seen = vec![false; grid.len()];
     let mut queue: Vec<usize> = (0..grid.len())
@@ -373,15 +411,7 @@ fn inside(
     tally.separated = true;
     // The band along a nearer surface's outline is its edge, where depth mixes near and far
     // into holes and stray points: no path runs along it.
-    let mut edge = vec![false; grid.len()];
-    for k in (0..grid.len()).filter(|&k| grid[k] == Cell::Nearer) {
-        let (x, y) = (k % gw, k / gw);
-        for ny in y.saturating_sub(EDGE_BAND)..=(y + EDGE_BAND).min(gh - 1) {
-            for nx in x.saturating_sub(EDGE_BAND)..=(x + EDGE_BAND).min(gw - 1) {
-                edge[ny * gw + nx] = true;
-            }
-        }
-    }
+    let edge = within(|k| grid[k] == Cell::Nearer, gw, gh, EDGE_BAND);
     while let Some(k) = queue.pop() {
         for j in four_neighbours(k, gw, gh) {
             if seen[j] {

@@ -2258,6 +2258,48 @@ mod tests {
     }
 
     #[test]
+    fn a_leaning_box_whose_front_shows_beside_its_own_edge_band_is_one_object() {
+        // Seed 3, scene 118. A box leaning 42 degrees hides the middle of a long box leaning
+        // behind it. Along the long box's upper edge, smoothing gives a band of its front's
+        // pixels to its top, and that band lay inside the outline of the front's two pieces as
+        // something that was neither them nor in front of them.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.093964, 0.199197, 0.029868],
+                    [0.12, 0.07, 0.06],
+                    [179.99642, -0.001308, 127.913244],
+                ),
+                (
+                    2,
+                    [0.163418, 0.232517, 0.106191],
+                    [0.18, 0.12, 0.04],
+                    [-59.631205, -42.270248, 179.984784],
+                ),
+                (
+                    3,
+                    [0.114623, 0.06133, 0.029876],
+                    [0.09, 0.06, 0.035],
+                    [-89.999916, 0.000011, -62.698253],
+                ),
+                (
+                    4,
+                    [0.242315, 0.204453, 0.088782],
+                    [0.15, 0.1, 0.045],
+                    [-120.946046, -37.618384, 43.898175],
+                ),
+            ],
+            3,
+            118,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let hidden = scores.matches.iter().find(|m| m.truth == 2).expect("box 2");
+        assert!(hidden.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
     fn a_tipped_box_behind_a_tall_one_is_one_object_around_its_corner() {
         // Seed 5, scene 197. A tall box hides part of a box standing on its corner behind it;
         // the front shows above the tall box and right of it, and the two pieces touch round
