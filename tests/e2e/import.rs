@@ -90,6 +90,35 @@ fn an_imported_depth_image_is_a_scene_the_rest_of_cairn_works_on() {
 }
 
 #[test]
+fn a_leaning_book_imported_from_depth_keeps_its_thin_side() {
+    // In `leaning-row` the fourth book leans on the third, and the camera sees its left side as
+    // a band 10 px wide along the third book's edge. Bands with no pixel deep inside them join
+    // the object they border most, but this one meets the third book's front in a hollow and
+    // stays with its own book.
+    let tmp = tempfile::tempdir().unwrap();
+    let depth = copy_depth("leaning-row", tmp.path());
+    let scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("scenes/leaning-row/scene.json")).unwrap(),
+    )
+    .unwrap();
+    let mut camera = scene["camera"].clone();
+    camera["shelf"] = scene["shelf"].clone();
+    let intrinsics = tmp.path().join("camera.json");
+    std::fs::write(&intrinsics, camera.to_string()).unwrap();
+    let out = tmp.path().join("imported");
+    cairn_ok(&[
+        "import",
+        &depth,
+        "--intrinsics",
+        intrinsics.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let found = inspect(&out);
+    assert_eq!(found["objects"].as_array().unwrap().len(), 4, "{found}");
+}
+
+#[test]
 fn bad_depth_images_get_errors_that_name_the_file() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");

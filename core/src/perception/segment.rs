@@ -862,11 +862,117 @@ fn region_growing(
         faces.remove(&rb);
         faces.insert(uf.find(ra), joined);
     }
+    let face_of = |r: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(r)]);
+    let patches = Patches {
+        of: &patch,
+        size: &size,
+        deep: &deep,
+    };
+    join_bands(&mut uf, &patches, &borders, &face_of, &alike, params);
     let objects = region
         .iter()
         .map(|&r| if r == NONE { NONE } else { uf.find(r) })
         .collect();
     (objects, patch_image)
+}
+
+/// Region growing's patches, indexed by region: the patch (root region) each region is in,
+/// and for each patch's root its pixels and its pixels deep inside it.
+struct Patches<'a> {
+    of: &'a [u32],
+    size: &'a [usize],
+    deep: &'a [usize],
+}
+
+/// The most pixels a band has: see [`join_bands`].
+const BAND_PIXELS: usize = 1000;
+
+/// How wide a band is at most, in pixels: the pixels it has per pixel of the border along
+/// which it joins an object.
+const BAND_WIDTH: usize = 8;
+
+/// How concave (convexity score, negated) the edge between a band and the object it joins may
+/// be at most.
+const BAND_HOLLOW: f32 = 0.1;
+
+/// Bands join the object they border most. A band is an object smaller than [`BAND_PIXELS`]
+/// with no pixel deep inside any of its faces: a top seen at a grazing angle, or the edge of a
+/// face where smoothing mixed its normals with the next face's. Its normal and centroid are too
+/// unsure for the convex-edge test, which then leaves it apart: a box's front strip below its
+/// top, a top strip under a box resting on it. It joins along its length, across a border of
+/// at least one pixel per [`BAND_WIDTH`] of its pixels, an object that has pixels deep inside
+/// its faces, and only when their faces could be one box's, their edge is no hollow (see
+/// [`BAND_HOLLOW`]) and, with colour, they show one colour. A sliver of a box behind, seen
+/// past another, has no such border: depth jumps between it and what hides the rest.
+fn join_bands(
+    uf: &mut UnionFind,
+    patches: &Patches,
+    borders: &HashMap<(u32, u32), BorderLine>,
+    faces_of: &dyn Fn(u32) -> Vec<Face>,
+    alike: &dyn Fn(u32, u32) -> bool,
+    params: &SegmentParams,
+) {
+    // Objects as they stand before any band joins: their pixels, their deep pixels, and the
+    // border each pair shares.
+    let mut pixels: HashMap<u32, usize> = HashMap::new();
+    let mut deep_pixels: HashMap<u32, usize> = HashMap::new();
+    for (p, &root) in patches.of.iter().enumerate() {
+        if root as usize == p {
+            let object = uf.find(root);
+            *pixels.entry(object).or_default() += patches.size[p];
+            *deep_pixels.entry(object).or_default() += patches.deep[p];
+        }
+    }
+    let mut shared: HashMap<u32, BTreeMap<u32, usize>> = HashMap::new();
+    for (&(a, b), line) in borders {
+        let (oa, ob) = (
+            uf.find(patches.of[a as usize]),
+            uf.find(patches.of[b as usize]),
+        );
+        if oa != ob {
+            *shared.entry(oa).or_default().entry(ob).or_default() += line.count;
+            *shared.entry(ob).or_default().entry(oa).or_default() += line.count;
+        }
+    }
+    let mut bands: Vec<u32> = pixels
+        .iter()
+        .filter(|&(object, &n)| n < BAND_PIXELS && deep_pixels[object] == 0)
+        .map(|(&object, _)| object)
+        .collect();
+    bands.sort_unstable();
+    for band in bands {
+        let Some(neighbours) = shared.get(&band) else {
+            continue;
+        };
+        // The longest border wins; between borders of one length, the lower object.
+        let along = neighbours
+            .iter()
+            .filter(|&(other, &len)| {
+                len >= params.min_border
+                    && len * BAND_WIDTH >= pixels[&band]
+                    && deep_pixels.get(other).is_some_and(|&d| d > 0)
+            })
+            .max_by_key(|&(&other, &len)| (len, std::cmp::Reverse(other)));
+        let Some((&other, _)) = along else {
+            continue;
+        };
+        let (band_faces, other_faces) = (faces_of(band), faces_of(other));
+        // Mildly concave at worst, as noise makes an edge band's centroid, against a face of
+        // the object whose normal is sure: the side of a box leaning on another box meets that
+        // box's front in a hollow.
+        let bends_with = band_faces.iter().all(|b| {
+            other_faces.iter().filter(|f| f.deep > 0).any(|f| {
+                convexity(&b.centre, &b.normal, &f.centre, &f.normal, params.parallel)
+                    >= -BAND_HOLLOW
+            })
+        });
+        if bends_with
+            && alike(band, other)
+            && !faces_of_two_boxes(&band_faces, &other_faces, params)
+        {
+            uf.union(band, other);
+        }
+    }
 }
 
 /// The parts of a face cut by [`split_flush_faces`] meet their neighbours afresh, by region
@@ -2297,6 +2403,99 @@ mod tests {
         assert!(scores.every_object_apart(), "{scores:?}");
         let hidden = scores.matches.iter().find(|m| m.truth == 2).expect("box 2");
         assert!(hidden.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
+    fn a_front_seen_as_a_strip_below_its_top_is_one_object_with_it() {
+        // Seed 1, scene 163. A box behind a lower one shows its top and, above the lower box,
+        // a strip of its front 1 cm tall. The strip has no pixel deep inside it, and its
+        // centroid lies a little above the top's plane as that plane is fitted, so the
+        // convex-edge test kept it apart as an object of its own.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.121472, 0.172896, 0.034875],
+                    [0.07, 0.07, 0.07],
+                    [0.000007, 0.00001, 111.895707],
+                ),
+                (
+                    2,
+                    [0.052495, 0.139669, 0.074887],
+                    [0.15, 0.1, 0.045],
+                    [40.653611, 89.999992, -117.973228],
+                ),
+                (
+                    3,
+                    [0.121424, 0.253802, 0.029876],
+                    [0.09, 0.06, 0.035],
+                    [-89.99984, 0.0, 11.497953],
+                ),
+                (
+                    4,
+                    [0.237415, 0.11078, 0.029868],
+                    [0.12, 0.07, 0.06],
+                    [0.000078, -0.000035, 149.583121],
+                ),
+                (
+                    5,
+                    [0.231404, 0.224659, 0.029868],
+                    [0.12, 0.07, 0.06],
+                    [179.999979, -0.000045, -176.897658],
+                ),
+            ],
+            1,
+            163,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let behind = scores.matches.iter().find(|m| m.truth == 5).expect("box 5");
+        assert!(behind.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
+    fn a_band_along_a_box_resting_on_another_goes_to_the_lower_box() {
+        // Seed 4, scene 136. A box rests on a lower one, its front 2 mm behind the lower box's
+        // front. Along the seam, smoothing bends the lower front's top rows into a band of
+        // their own, which once came out as an object of 301 pixels.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.21898, 0.150707, 0.022255],
+                    [0.15, 0.1, 0.045],
+                    [-0.016368, -0.04822, -0.006961],
+                ),
+                (
+                    2,
+                    [0.135645, 0.13847, 0.074483],
+                    [0.12, 0.07, 0.06],
+                    [-0.129658, 0.02763, 0.000249],
+                ),
+                (
+                    3,
+                    [0.175183, 0.155975, 0.126629],
+                    [0.15, 0.1, 0.045],
+                    [-0.345832, 0.206609, 0.175589],
+                ),
+                (
+                    4,
+                    [0.194401, 0.060446, 0.034875],
+                    [0.07, 0.07, 0.07],
+                    [89.99999, -0.000005, -1.950688],
+                ),
+                (
+                    5,
+                    [0.20265, 0.172514, 0.171267],
+                    [0.15, 0.1, 0.045],
+                    [-0.361589, 0.218912, 0.18235],
+                ),
+            ],
+            4,
+            136,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
     }
 
     #[test]
