@@ -386,19 +386,24 @@ fn inside(
     // two objects' own pixels near the faces are that band, not something else in the plane.
     // Deeper inside, they are another face the outline reaches past: the side of a box whose
     // front ends where the other piece goes on.
-    let near_face = within(|k| matches!(grid[k], Cell::Object(_)), gw, gh, OWN_BAND);
-    let near_outline = within(|k| grid[k] == Cell::Outside, gw, gh, OWN_BAND);
-    let on_border = |k: usize| {
+    // Only stray cells are asked, so their neighbourhoods are looked at directly.
+    let own_edge = |k: usize| {
         let (x, y) = (k % gw, k / gw);
-        x.min(y) < OWN_BAND || x + OWN_BAND >= gw || y + OWN_BAND >= gh
+        let mut outline = x.min(y) < OWN_BAND || x + OWN_BAND >= gw || y + OWN_BAND >= gh;
+        let mut face = false;
+        for ny in y.saturating_sub(OWN_BAND)..=(y + OWN_BAND).min(gh - 1) {
+            for nx in x.saturating_sub(OWN_BAND)..=(x + OWN_BAND).min(gw - 1) {
+                match grid[ny * gw + nx] {
+                    Cell::Object(_) => face = true,
+                    Cell::Outside => outline = true,
+                    _ => {}
+                }
+            }
+        }
+        face && outline && own_objects.contains(&labels[pixel(k)])
     };
     tally.stray = (0..grid.len())
-        .filter(|&k| {
-            let own_edge = near_face[k]
-                && (near_outline[k] || on_border(k))
-                && own_objects.contains(&labels[pixel(k)]);
-            grid[k] == Cell::Stray && !own_edge
-        })
+        .filter(|&k| grid[k] == Cell::Stray && !own_edge(k))
         .count();
     // Flood from the first object through everything but nearer surfaces.
     let mut seen = vec![false; grid.len()];
