@@ -100,7 +100,9 @@ pub struct SegmentParams {
     pub convexity: f32,
     /// Patches whose mean normals differ by less than this (length of their difference) are
     /// parallel and never join: their edge has no convexity to judge, and region growing does
-    /// not split one plane in two, so parallel neighbours are a step between two objects.
+    /// not split one plane in two, so parallel neighbours are a step between two objects. The
+    /// default, about 17 degrees, is wide: two faces of one box are square, and the convexity
+    /// of two patches a dozen degrees apart is a sign that noise sets.
     pub parallel: f32,
     /// Border pixels two patches need to share before their edge is judged.
     pub min_border: usize,
@@ -186,7 +188,7 @@ impl Default for SegmentParams {
             colour_jump: COLOUR_JUMP,
             min_patch: 250,
             convexity: 0.0,
-            parallel: 0.2,
+            parallel: 0.3,
             min_border: 6,
             edge_alignment: 0.8,
             oblique: 25f32.to_radians(),
@@ -2451,6 +2453,71 @@ mod tests {
         assert!(scores.every_object_apart(), "{scores:?}");
         let behind = scores.matches.iter().find(|m| m.truth == 5).expect("box 5");
         assert!(behind.iou > 0.9, "{scores:?}");
+    }
+
+    #[test]
+    fn a_box_behind_a_cube_whose_front_turns_a_dozen_degrees_from_the_cubes_is_apart() {
+        // Seed 2, scene 153. A small box lies behind a cube, its front 12 to 13 degrees from
+        // the cube's and bordering it. Their convexity came out just above 0, a sign that noise
+        // sets for faces so near parallel, and the box joined the cube.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.139446, 0.145916, 0.019807],
+                    [0.180000, 0.120000, 0.040000],
+                    [-179.993570, 0.008566, 32.589778],
+                ),
+                (
+                    2,
+                    [0.223548, 0.081179, 0.017364],
+                    [0.090000, 0.060000, 0.035000],
+                    [179.999997, 0.000010, 23.594444],
+                ),
+                (
+                    3,
+                    [0.195724, 0.212956, 0.057143],
+                    [0.090000, 0.060000, 0.035000],
+                    [179.891713, 0.019060, 177.227637],
+                ),
+                (
+                    4,
+                    [0.086727, 0.236462, 0.059892],
+                    [0.120000, 0.070000, 0.060000],
+                    [-137.656189, -89.960474, 147.763891],
+                ),
+                (
+                    5,
+                    [0.052152, 0.034138, 0.034882],
+                    [0.070000, 0.070000, 0.070000],
+                    [-36.858068, 89.991019, -89.984270],
+                ),
+                (
+                    6,
+                    [0.091629, 0.126684, 0.074691],
+                    [0.070000, 0.070000, 0.070000],
+                    [-89.988749, -0.012666, 147.583292],
+                ),
+                (
+                    7,
+                    [0.212121, 0.131160, 0.074664],
+                    [0.070000, 0.070000, 0.070000],
+                    [179.991733, -0.038346, 150.712875],
+                ),
+                (
+                    8,
+                    [0.138984, 0.198954, 0.103682],
+                    [0.090000, 0.060000, 0.035000],
+                    [93.510884, 1.285722, -108.374502],
+                ),
+            ],
+            2,
+            153,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let behind = scores.matches.iter().find(|m| m.truth == 8).expect("box 8");
+        assert!(behind.iou > 0.8, "{scores:?}");
     }
 
     #[test]
