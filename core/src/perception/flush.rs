@@ -8,8 +8,9 @@
 //! than the plane. This step cuts a face in two where the cut explains open space, in the
 //! spirit of paper 003's bounding-box decomposition (eqs. 1-2), done in the face's plane and
 //! with hiding told apart from absence. A face is also cut where it is two fronts a few
-//! millimetres out of line: the sensor's noise lets region growing across such a step, but each
-//! front is flat on its own.
+//! millimetres out of line, or turned a few degrees against each other: the sensor's noise lets
+//! region growing across such a step, and its smoothness across such a crease, but each front
+//! is flat on its own.
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -142,6 +143,30 @@ fn beside_cut(a: Range, b: Range, across_u: bool, width: usize) -> (Range, Range
     }
 }
 
+/// How the two parts of a cut face meet along the seam, each part flat on its own.
+#[derive(Debug, Clone, Copy)]
+struct Seam {
+    /// How far apart they lie: the lesser of the two planes' distance along the seam and the
+    /// step in height between the strips just either side of it. A face whose edge band bends
+    /// away tilts the plane of the part that holds it, but shows no step where the cut is.
+    gap: f64,
+    /// The angle between the two planes, radians.
+    bend: f64,
+    /// The share of the one plane's squared distances that a plane through each part takes
+    /// away.
+    gain: f64,
+}
+
+impl Seam {
+    /// Whether the parts are two fronts: a step apart, or, as one box's face is flat, bent
+    /// against each other; and much flatter each on its own than together.
+    fn parts_two_fronts(&self, params: &SegmentParams) -> bool {
+        let stepped = params.step_depth > 0.0 && self.gap >= f64::from(params.step_depth);
+        let bent = params.crease_angle > 0.0 && self.bend >= f64::from(params.crease_angle);
+        (stepped || bent) && self.gain >= MIN_STEP_GAIN
+    }
+}
+
 /// Least-squares sums of cell heights over cell positions, for the plane `h = a + b u + c v`
 /// (u, v in cells) through part of a face.
 #[derive(Debug, Clone, Copy, Default)]
@@ -199,15 +224,11 @@ impl FaceGrid {
         sums
     }
 
-    /// How far apart two parts that a cut splits `whole` into lie along their seam, and the
-    /// share of the one plane's squared distances that a plane through each part takes away:
-    /// two fronts standing a few millimetres apart are one face to region growing, yet each is
-    /// flat on its own. The gap is the lesser of the two planes' distance along the seam and
-    /// the step in height between the strips just either side of it: a face whose edge band
-    /// bends away tilts the plane of the part that holds it, but shows no step where the cut
-    /// is. None when either part has too few cells for a plane, is not flat on its own, or
-    /// does not touch the other along the seam.
-    fn step(&self, a: Range, b: Range, across_u: bool) -> Option<(f64, f64)> {
+    /// How two parts that a cut splits `whole` into meet along their seam, when each is flat
+    /// on its own: two fronts standing a few millimetres apart, or turned a few degrees
+    /// against each other, are one face to region growing. None when either part has too few
+    /// cells for a plane, is not flat on its own, or does not touch the other along the seam.
+    fn step(&self, a: Range, b: Range, across_u: bool) -> Option<Seam> {
         let (sa, sb) = (self.height_sums(a), self.height_sums(b));
         let mut both = sa;
         both.add(&sb);
@@ -260,7 +281,13 @@ impl FaceGrid {
             return None;
         }
         let jump = (strips[0].0 / strips[0].1 - strips[1].0 / strips[1].1).abs();
-        Some(((apart / seam_pixels).min(jump), 1.0 - (ea + eb) / e))
+        // Each plane's normal in (u, v, height), with u and v in metres.
+        let normal = |k: &Vector3<f64>| Vector3::new(-k.y / CELL, -k.z / CELL, 1.0).normalize();
+        Some(Seam {
+            gap: (apart / seam_pixels).min(jump),
+            bend: normal(&ca).dot(&normal(&cb)).clamp(-1.0, 1.0).acos(),
+            gain: 1.0 - (ea + eb) / e,
+        })
     }
 
     /// The range around the filled cells inside `within`, leaving out rows and columns with
@@ -379,13 +406,11 @@ impl FaceGrid {
             if !big_enough(&ta) || !big_enough(&tb) {
                 return;
             }
-            if params.step_depth > 0.0
-                && let Some((gap, gain)) = self.step(a, b, across_u)
-                && gap >= f64::from(params.step_depth)
-                && gain >= MIN_STEP_GAIN
-                && best_step.is_none_or(|(g, _, _)| gain > g)
+            if let Some(seam) = self.step(a, b, across_u)
+                && seam.parts_two_fronts(params)
+                && best_step.is_none_or(|(g, _, _)| seam.gain > g)
             {
-                best_step = Some((gain, a, b));
+                best_step = Some((seam.gain, a, b));
             }
             if !self.notches_judged {
                 return;
@@ -839,7 +864,7 @@ pub(super) fn split_flush_faces(
     params: &SegmentParams,
 ) -> Vec<Vec<u32>> {
     let mut cut_parts = Vec::new();
-    if params.notch_share <= 0.0 && params.step_depth <= 0.0 {
+    if params.notch_share <= 0.0 && params.step_depth <= 0.0 && params.crease_angle <= 0.0 {
         return cut_parts;
     }
     let (w, h) = (frame.width, frame.height);

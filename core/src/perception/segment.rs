@@ -145,6 +145,11 @@ pub struct SegmentParams {
     /// which region growing takes for one surface under the sensor's noise. 0 turns the test
     /// off (docs/import.md).
     pub step_depth: f32,
+    /// A face is also cut in two where its two parts are each flat and their planes meet at
+    /// at least this angle along the seam: one box's face is flat, and region growing follows
+    /// a shallow crease between two boxes' fronts turned a few degrees against each other. 0
+    /// turns the test off (docs/import.md).
+    pub crease_angle: f32,
     /// A face is also cut at a waist at most this wide where it is two convex parts and its
     /// hull holds open space theirs do not: fronts in one plane, one leaning, that touch at a
     /// corner. 0 turns the test off (docs/import.md).
@@ -200,6 +205,7 @@ impl Default for SegmentParams {
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
+            crease_angle: 8f32.to_radians(),
             waist_width: 0.032,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,
@@ -276,6 +282,7 @@ impl SegmentParams {
             "notch_share" => self.notch_share = number()? as f32,
             "notch_depth" => self.notch_depth = mm()?,
             "step_depth" => self.step_depth = mm()?,
+            "crease_angle" => self.crease_angle = degrees()?,
             "waist_width" => self.waist_width = mm()?,
             "cluster_tolerance" => self.cluster_tolerance = mm()?,
             "min_cluster_voxels" => self.min_cluster_voxels = count()?,
@@ -2518,6 +2525,77 @@ mod tests {
         assert!(scores.every_object_apart(), "{scores:?}");
         let behind = scores.matches.iter().find(|m| m.truth == 8).expect("box 8");
         assert!(behind.iou > 0.8, "{scores:?}");
+    }
+
+    #[test]
+    fn a_tilted_cube_whose_front_meets_a_box_behind_at_a_shallow_crease_is_apart_from_it() {
+        // Seed 4, scene 43. A tilted cube stands in front of a box tilted a little otherwise,
+        // their fronts touching along a crease too shallow for region growing to stop at. Each
+        // front is flat, and no step or notch tells them apart: only the bend between them.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.097674, 0.157048, 0.019795],
+                    [0.180000, 0.120000, 0.040000],
+                    [-179.972261, -0.020251, -173.933199],
+                ),
+                (
+                    2,
+                    [0.172031, 0.218885, 0.057059],
+                    [0.090000, 0.060000, 0.035000],
+                    [-179.840754, -0.410379, -118.813068],
+                ),
+                (
+                    3,
+                    [0.156632, 0.223726, 0.091892],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.442891, -0.089920, -174.406246],
+                ),
+                (
+                    4,
+                    [0.234060, 0.089064, 0.034871],
+                    [0.070000, 0.070000, 0.070000],
+                    [-89.996309, 0.001163, 130.689743],
+                ),
+                (
+                    5,
+                    [0.284352, 0.170085, 0.034875],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.000002, -0.000001, -9.982176],
+                ),
+                (
+                    6,
+                    [0.191029, 0.137990, 0.092660],
+                    [0.070000, 0.070000, 0.070000],
+                    [-39.547288, -6.831006, 27.240389],
+                ),
+                (
+                    7,
+                    [0.054949, 0.220980, 0.074408],
+                    [0.070000, 0.070000, 0.070000],
+                    [-108.346656, -16.746992, -34.956839],
+                ),
+                (
+                    8,
+                    [0.157189, 0.174512, 0.142471],
+                    [0.070000, 0.070000, 0.070000],
+                    [-23.661049, -49.835927, 125.519961],
+                ),
+            ],
+            4,
+            43,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        for id in [6, 8] {
+            let found = scores
+                .matches
+                .iter()
+                .find(|m| m.truth == id)
+                .expect("both boxes");
+            assert!(found.iou > 0.85, "{scores:?}");
+        }
     }
 
     #[test]
