@@ -406,7 +406,8 @@ impl FaceGrid {
             if !big_enough(&ta) || !big_enough(&tb) {
                 return;
             }
-            if let Some(seam) = self.step(a, b, across_u)
+            if (params.step_depth > 0.0 || params.crease_angle > 0.0)
+                && let Some(seam) = self.step(a, b, across_u)
                 && seam.parts_two_fronts(params)
                 && best_step.is_none_or(|(g, _, _)| seam.gain > g)
             {
