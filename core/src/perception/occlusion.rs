@@ -207,8 +207,9 @@ struct Inside {
 }
 
 /// Of two square faces of one box, the share of the shorter one's reach along their crease
-/// that the other's must cover.
-const MIN_CREASE_OVERLAP: f64 = 0.5;
+/// that the other's must cover. It is small because a box seen past a narrower one may show
+/// one face along most of their edge and the other only at one end of it.
+const MIN_CREASE_OVERLAP: f64 = 0.15;
 
 /// Which of the two faces a pixel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -574,6 +574,7 @@ pub fn segment(
     if params.method == Method::RegionGrowing {
         let cut_parts = split_flush_faces(&mut labels, &faces, &frame, params);
         join_cut_parts(&mut labels, &faces, &frame, params, &cut_parts);
+        join_small_box_faces(&mut labels, &faces, &frame, params);
     }
     let (w, h) = (frame.width as u32, frame.height as u32);
     let mut masks = relabel(&labels, w, h, params.min_object);
@@ -1581,6 +1582,173 @@ fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
         } else if *l != NONE && !solid[l] {
             // A sliver with no object beside it is no object: a wall's edge seen end-on.
             *l = NONE;
+        }
+    }
+}
+
+/// How near square two faces of one small box must be: the cosine between their normals at
+/// most (60 degrees apart and more). Small faces' normals are noisy.
+const SMALL_BOX_SQUARE: f32 = 0.5;
+
+/// How many pixels without a return two faces of a small box may lie apart along a row or
+/// column and still touch.
+const HOLE_REACH: usize = 3;
+
+/// Pixels, and the points and normals of those with a normal, summed: where a surface lies.
+#[derive(Debug, Clone, Copy, Default)]
+struct SurfaceSums {
+    pixels: usize,
+    with_normal: usize,
+    point_sum: Vector3<f32>,
+    normal_sum: Vector3<f32>,
+}
+
+impl SurfaceSums {
+    fn add(&mut self, frame: &Organized, i: usize) {
+        self.pixels += 1;
+        if frame.valid(i) && frame.normals[i] != Vector3::zeros() {
+            self.with_normal += 1;
+            self.point_sum += frame.points[i].coords;
+            self.normal_sum += frame.normals[i];
+        }
+    }
+
+    /// The centroid and unit mean normal, when any pixel has a normal.
+    fn plane(&self) -> Option<(Vector3<f32>, Vector3<f32>)> {
+        let normal = self.normal_sum.try_normalize(f32::EPSILON)?;
+        Some((self.point_sum / self.with_normal as f32, normal))
+    }
+}
+
+/// Joins objects too small to keep (fewer than `min_object` pixels) that are the faces of one
+/// small box. Region growing joins faces across a border of continuous pixels, and a small box
+/// turned so that one face is seen at a grazing angle has none: the depth along its edge jumps
+/// as it does where one surface hides another. Its faces then each fall short of `min_object`
+/// and the box is lost. Two such objects are one box's faces when they touch (across at most
+/// [`HOLE_REACH`] pixels without a return) along at least `min_border` pixel pairs whose points
+/// lie within `max_gap` of each other, their normals are near square, they meet convexly, and
+/// neither lies in the plane of a face of an object that is kept (within `occluded_angle` and
+/// `occluded_distance`): that is a piece of the kept object cut off by something in front,
+/// such as the end of a box's front seen in a gap between two boxes. Only objects too small to
+/// keep are joined, so nothing that is kept changes.
+fn join_small_box_faces(
+    labels: &mut [u32],
+    faces: &[u32],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    let (w, h) = (frame.width, frame.height);
+    // Labels are region ids, fewer than the pixels: arrays indexed by them stay small and
+    // keep this pass, which runs on every frame, off hash lookups per pixel.
+    let sums_by = |ids: &[u32], keep: &dyn Fn(usize) -> bool| {
+        let len = ids
+            .iter()
+            .filter(|&&l| l != NONE)
+            .max()
+            .map_or(0, |&l| l as usize + 1);
+        let mut sums = vec![SurfaceSums::default(); len];
+        for (i, &l) in ids.iter().enumerate() {
+            if l != NONE && keep(i) {
+                sums[l as usize].add(frame, i);
+            }
+        }
+        sums
+    };
+    let objects = sums_by(labels, &|_| true);
+    let small_flags: Vec<bool> = objects
+        .iter()
+        .map(|o| o.pixels > 0 && o.pixels < params.min_object)
+        .collect();
+    if small_flags.iter().filter(|&&f| f).count() < 2 {
+        return;
+    }
+    let small = |l: u32| l != NONE && small_flags[l as usize];
+    let mut contacts: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    for i in 0..w * h {
+        let a = labels[i];
+        if !small(a) || !frame.valid(i) {
+            continue;
+        }
+        // The next pixel with a return along the row and down the column, across the holes
+        // a sensor leaves along an edge seen at a grazing angle.
+        let (x, y) = (i % w, i / w);
+        for (step, room) in [(1, w - 1 - x), (w, h - 1 - y)] {
+            let Some(j) = (1..=HOLE_REACH.min(room))
+                .map(|k| i + k * step)
+                .find(|&j| frame.valid(j) || labels[j] != NONE)
+            else {
+                continue;
+            };
+            let b = labels[j];
+            if b != a
+                && small(b)
+                && frame.valid(j)
+                && (frame.points[j] - frame.points[i]).norm() <= params.max_gap
+            {
+                *contacts.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+        }
+    }
+    let plane = |l: u32| objects[l as usize].plane();
+    let candidates: Vec<(u32, u32)> = contacts
+        .into_iter()
+        .filter(|&((a, b), n)| {
+            n >= params.min_border
+                && objects[a as usize].pixels + objects[b as usize].pixels >= params.min_object
+        })
+        .filter(|&((a, b), _)| {
+            let (Some(pa), Some(pb)) = (plane(a), plane(b)) else {
+                return false;
+            };
+            pa.1.dot(&pb.1) <= SMALL_BOX_SQUARE
+                && convexity(&pa.0, &pa.1, &pb.0, &pb.1, params.parallel) > 0.0
+        })
+        .map(|(pair, _)| pair)
+        .collect();
+    if candidates.is_empty() {
+        return;
+    }
+    // The faces of the objects that are kept, looked at only once a pair is in question.
+    let kept_planes: Vec<_> = sums_by(faces, &|i| !small(labels[i]) && labels[i] != NONE)
+        .iter()
+        .filter(|f| f.pixels >= params.min_patch)
+        .filter_map(SurfaceSums::plane)
+        .collect();
+    let cos_coplanar = params.occluded_angle.cos();
+    let in_kept_plane = |l: u32| {
+        plane(l).is_some_and(|(centre, normal)| {
+            kept_planes.iter().any(|(face_centre, face_normal)| {
+                normal.dot(face_normal) >= cos_coplanar
+                    && face_normal.dot(&(centre - face_centre)).abs() <= params.occluded_distance
+            })
+        })
+    };
+    let pairs: Vec<(u32, u32)> = candidates
+        .into_iter()
+        .filter(|&(a, b)| !in_kept_plane(a) && !in_kept_plane(b))
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    // The labels in any pair, numbered for the union-find.
+    let mut names: Vec<u32> = pairs.iter().flat_map(|&(a, b)| [a, b]).collect();
+    names.sort_unstable();
+    names.dedup();
+    let index: HashMap<u32, u32> = names
+        .iter()
+        .enumerate()
+        .map(|(k, &l)| (l, k as u32))
+        .collect();
+    let mut uf = UnionFind::new(names.len());
+    for &(a, b) in &pairs {
+        uf.union(index[&a], index[&b]);
+    }
+    // The union-find's root is the smallest index, which names the smallest label.
+    for l in labels.iter_mut() {
+        if small(*l)
+            && let Some(&k) = index.get(l)
+        {
+            *l = names[uf.find(k) as usize];
         }
     }
 }
@@ -2596,6 +2764,169 @@ mod tests {
                 .expect("both boxes");
             assert!(found.iou > 0.85, "{scores:?}");
         }
+    }
+
+    #[test]
+    fn a_small_box_whose_faces_meet_across_a_depth_jump_is_found() {
+        // Seed 3, scene 137. A bar of soap lies turned on the floor, half behind a tilted box.
+        // Its top and front meet at an edge along which depth jumps as at an occluder's, so
+        // region growing keeps them apart, and each falls short of `min_object` alone. Joined,
+        // they hold more than half of what shows of the soap.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.107119, 0.191626, 0.034861],
+                    [0.120000, 0.070000, 0.060000],
+                    [89.993266, 0.011994, 72.401514],
+                ),
+                (
+                    2,
+                    [0.223160, 0.201907, 0.034864],
+                    [0.120000, 0.070000, 0.060000],
+                    [-90.001137, -0.003284, 10.216691],
+                ),
+                (
+                    3,
+                    [0.154671, 0.234549, 0.104728],
+                    [0.070000, 0.070000, 0.070000],
+                    [90.050028, -0.005813, -169.991259],
+                ),
+                (
+                    4,
+                    [0.271169, 0.062806, 0.017215],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.052281, 0.183615, -148.291880],
+                ),
+                (
+                    5,
+                    [0.220665, 0.043226, 0.052501],
+                    [0.180000, 0.120000, 0.040000],
+                    [17.446432, -10.335939, -28.887557],
+                ),
+            ],
+            3,
+            137,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let soap = scores.matches.iter().find(|m| m.truth == 4).expect("soap");
+        assert!(soap.iou > 0.5, "{scores:?}");
+    }
+
+    #[test]
+    fn pieces_of_a_face_seen_in_a_gap_do_not_become_a_box_of_their_own() {
+        // Seed 4, scene 35. The lower end of a tall box's front shows in a narrow gap between
+        // two boxes in front, in two pieces too small to keep that meet at an angle as a small
+        // box's faces do. They lie in the plane of the tall box's face, so they are pieces of
+        // it, and joining them would count one box twice.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.270737, 0.045507, 0.045561],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.003960, 22.391483, 0.015205],
+                ),
+                (
+                    2,
+                    [0.207503, 0.040485, 0.045051],
+                    [0.035000, 0.060000, 0.090000],
+                    [-0.008673, -0.612385, 0.005702],
+                ),
+                (
+                    3,
+                    [0.162629, 0.040499, 0.044883],
+                    [0.035000, 0.060000, 0.090000],
+                    [-0.001076, 0.004827, 0.000290],
+                ),
+                (
+                    4,
+                    [0.096059, 0.045498, 0.066728],
+                    [0.060000, 0.070000, 0.120000],
+                    [0.000146, 31.314101, -0.000403],
+                ),
+                (
+                    5,
+                    [0.289306, 0.147646, 0.074885],
+                    [0.045000, 0.100000, 0.150000],
+                    [-0.000206, 0.008402, -0.000035],
+                ),
+                (
+                    6,
+                    [0.226913, 0.157646, 0.091643],
+                    [0.040000, 0.120000, 0.180000],
+                    [-0.000052, 18.051032, 0.000130],
+                ),
+            ],
+            4,
+            35,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+    }
+
+    #[test]
+    fn two_faces_of_a_box_that_share_little_of_their_hidden_edge_are_one_object() {
+        // Seed 2, scene 99. A box stands turned behind a narrower one, which hides the edge
+        // between its two faces: one face shows along most of that edge, the other only at one
+        // end of it. They are one box's faces, and the box is one object.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.154877, 0.115814, 0.022355],
+                    [0.150000, 0.100000, 0.045000],
+                    [-179.994217, 0.000230, 124.591249],
+                ),
+                (
+                    2,
+                    [0.083989, 0.223550, 0.029845],
+                    [0.120000, 0.070000, 0.060000],
+                    [0.148867, 0.060313, 20.927130],
+                ),
+                (
+                    3,
+                    [0.075627, 0.086236, 0.074036],
+                    [0.120000, 0.070000, 0.060000],
+                    [-134.480926, 41.429913, -178.618290],
+                ),
+                (
+                    4,
+                    [0.095698, 0.211353, 0.125364],
+                    [0.150000, 0.100000, 0.045000],
+                    [69.601163, 19.400705, -48.236283],
+                ),
+                (
+                    5,
+                    [0.268629, 0.089972, 0.049872],
+                    [0.150000, 0.100000, 0.045000],
+                    [-90.092057, 0.014356, -85.401697],
+                ),
+                (
+                    6,
+                    [0.191961, 0.092316, 0.133199],
+                    [0.150000, 0.100000, 0.045000],
+                    [-0.051411, -8.610221, -175.463870],
+                ),
+                (
+                    7,
+                    [0.264515, 0.220986, 0.074887],
+                    [0.150000, 0.100000, 0.045000],
+                    [-13.036844, 89.999821, -162.320095],
+                ),
+                (
+                    8,
+                    [0.045601, 0.145523, 0.106708],
+                    [0.070000, 0.070000, 0.070000],
+                    [112.270486, -43.954235, -89.852175],
+                ),
+            ],
+            2,
+            99,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
     }
 
     #[test]
