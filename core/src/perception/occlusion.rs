@@ -8,8 +8,9 @@
 //! and the box hides where they meet, which depth alone cannot tell apart. Two faces of one box
 //! whose shared edge is hidden join the same way: square to each other, each behind the other's
 //! plane, reaching along one stretch of the line where their planes cross (or each coming up
-//! to the other's plane, or, with colour, of one colour), with the hull judged against the
-//! surface the two planes make.
+//! to the other's plane, or a front coming up to a top that ends near it along that line, or,
+//! with colour, of one colour), with the hull judged against the surface the two planes make.
+//! Square faces join only when every face of the one box fits every face of the other.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -210,6 +211,14 @@ struct Inside {
 /// that the other's must cover. It is small because a box seen past a narrower one may show
 /// one face along most of their edge and the other only at one end of it.
 const MIN_CREASE_OVERLAP: f64 = 0.15;
+
+/// How near world up (the cosine) a face's normal must be for it to count as a top.
+const MIN_TOP_UP: f64 = 0.9;
+
+/// How far apart (metres) what shows of a top and of a front beside it may end along their
+/// shared edge when only the front comes up to the top's plane: the stretch of the edge that
+/// goods in front of the box hide.
+const MAX_HIDDEN_EDGE: f64 = 0.05;
 
 /// Which of the two faces a pixel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -630,10 +639,20 @@ pub(super) fn join_occluded(
                         })
                         .filter_map(|(_, (_, plane))| plane.as_ref())
                 };
-                let box_like = others(ga).all(|p| {
-                    others(gb)
-                        .all(|q| faces_of_one_box(p, q, cos_angle, square_tolerance, distance))
-                });
+                let fits = |p: &(Vector3<f64>, Vector3<f64>, f64),
+                            q: &(Vector3<f64>, Vector3<f64>, f64)| {
+                    faces_of_one_box(p, q, cos_angle, square_tolerance, distance)
+                };
+                let (plane_a, plane_b) = ((ca, na, 0.0), (cb, nb, 0.0));
+                // Two square faces bring along the rest of their boxes, which must fit each
+                // of them too: a top that one front has joined takes no second front out of
+                // that front's plane. (Pieces of one plane are one face whatever else their
+                // objects hold, and the thin bands along a face's edge have normals too loose
+                // to be held to this.)
+                let box_like = others(ga).all(|p| others(gb).all(|q| fits(p, q)))
+                    && (coplanar
+                        || (others(ga).all(|p| fits(p, &plane_b))
+                            && others(gb).all(|q| fits(&plane_a, q))));
                 if !box_like {
                     continue;
                 }
@@ -673,11 +692,23 @@ pub(super) fn join_occluded(
                     }
                     _ => 1.0,
                 };
-                let meet = params.occluded_reach > 0.0
-                    && tally
-                        .reach
-                        .iter()
-                        .all(|r| r.abs() <= f64::from(params.occluded_reach));
+                let reaches = |k: usize| {
+                    params.occluded_reach > 0.0
+                        && tally.reach[k].abs() <= f64::from(params.occluded_reach)
+                };
+                let meet = reaches(0) && reaches(1);
+                // A low box behind goods in front shows its front beside them and its top past
+                // them, the top's near edge hidden: the camera looks down on the top, so what
+                // hides the front's lower part hides the near part of the top as well. The
+                // front still comes up to the top's plane, and the two end near each other
+                // along their edge. (A box of the same height beside it meets the plane too;
+                // the hidden stretch of edge is what keeps most of those apart.)
+                let gap = match tally.along_crease {
+                    [Some(x), Some(y)] => (x.0.max(y.0) - x.1.min(y.1)).max(0.0),
+                    _ => f64::INFINITY,
+                };
+                let front_meets_top = gap <= MAX_HIDDEN_EDGE
+                    && ((reaches(0) && nb.z >= MIN_TOP_UP) || (reaches(1) && na.z >= MIN_TOP_UP));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
                     let gc = root(&group, c);
                     gc != ga
@@ -687,7 +718,7 @@ pub(super) fn join_occluded(
                 });
                 if stray <= f64::from(params.occluded_stray)
                     && beyond <= f64::from(params.occluded_stray)
-                    && (one_colour || overlap >= MIN_CREASE_OVERLAP || meet)
+                    && (one_colour || overlap >= MIN_CREASE_OVERLAP || meet || front_meets_top)
                     && tally.separated
                     && occluder_borders_both
                     && best.is_none_or(|b| stray < b.0)

@@ -2930,6 +2930,117 @@ mod tests {
     }
 
     #[test]
+    fn a_low_box_showing_its_front_beside_goods_in_front_and_its_top_past_them_is_one_object() {
+        // Seed 3, scene 174. A lying cracker box stands behind two boxes that hide the left
+        // of its front and the near half of its top: its front shows on the right, a strip of
+        // its top on the left, and what shows of each ends 2 cm short of the other along their
+        // edge. The front comes up to the top's plane; the top, its near edge hidden, stays
+        // 5 cm behind the front's.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.088712, 0.200922, 0.022303],
+                    [0.150000, 0.100000, 0.045000],
+                    [-0.002654, 0.027069, -21.616510],
+                ),
+                (
+                    2,
+                    [0.172230, 0.141662, 0.052459],
+                    [0.150000, 0.100000, 0.045000],
+                    [137.098857, 1.650625, -109.701620],
+                ),
+                (
+                    3,
+                    [0.230949, 0.095893, 0.095998],
+                    [0.180000, 0.120000, 0.040000],
+                    [-173.104955, -10.917388, -123.405225],
+                ),
+                (
+                    4,
+                    [0.202554, 0.231810, 0.127748],
+                    [0.070000, 0.070000, 0.070000],
+                    [47.924793, -48.203470, 49.746028],
+                ),
+                (
+                    5,
+                    [0.050311, 0.081742, 0.029868],
+                    [0.120000, 0.070000, 0.060000],
+                    [179.999987, 0.000006, 82.218426],
+                ),
+                (
+                    6,
+                    [0.305168, 0.205575, 0.029876],
+                    [0.090000, 0.060000, 0.035000],
+                    [-89.999871, 0.000029, -91.549926],
+                ),
+            ],
+            3,
+            174,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+    }
+
+    #[test]
+    fn square_faces_whose_boxes_other_faces_do_not_fit_them_stay_apart() {
+        // Seed 1, scene 99. Two boxes stand behind others, each seen in pieces. A face of the
+        // one and a face of the other are square and pass the hidden-edge test, but the first
+        // box's other face turns 21 degrees from the second face, neither parallel nor square
+        // to it, so the two are no faces of one box and the boxes stay apart.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.215212, 0.105151, 0.034869],
+                    [0.070000, 0.070000, 0.070000],
+                    [89.890637, -0.100041, -154.813121],
+                ),
+                (
+                    2,
+                    [0.167161, 0.219739, 0.031469],
+                    [0.090000, 0.060000, 0.035000],
+                    [89.976787, 2.083061, 132.820876],
+                ),
+                (
+                    3,
+                    [0.100490, 0.116318, 0.059881],
+                    [0.120000, 0.070000, 0.060000],
+                    [141.019516, -89.983820, -107.005718],
+                ),
+                (
+                    4,
+                    [0.138820, 0.170520, 0.059883],
+                    [0.120000, 0.070000, 0.060000],
+                    [-32.342137, 89.989685, 177.902952],
+                ),
+                (
+                    5,
+                    [0.240267, 0.210773, 0.096796],
+                    [0.120000, 0.070000, 0.060000],
+                    [-87.481633, 48.148496, -95.167799],
+                ),
+                (
+                    6,
+                    [0.086283, 0.220446, 0.091608],
+                    [0.150000, 0.100000, 0.045000],
+                    [-50.432330, -56.344648, -4.095700],
+                ),
+                (
+                    7,
+                    [0.144005, 0.126748, 0.137264],
+                    [0.090000, 0.060000, 0.035000],
+                    [179.966016, -0.016418, -143.911723],
+                ),
+            ],
+            1,
+            99,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+    }
+
+    #[test]
     fn a_band_along_a_box_resting_on_another_goes_to_the_lower_box() {
         // Seed 4, scene 136. A box rests on a lower one, its front 2 mm behind the lower box's
         // front. Along the seam, smoothing bends the lower front's top rows into a band of
