@@ -985,6 +985,33 @@ fn join_bands(
     }
 }
 
+/// Pixels, and the points and normals of those with a normal, summed: where a surface lies.
+#[derive(Debug, Clone, Copy, Default)]
+struct SurfaceSums {
+    pixels: usize,
+    with_normal: usize,
+    point_sum: Vector3<f32>,
+    normal_sum: Vector3<f32>,
+}
+
+impl SurfaceSums {
+    fn add(&mut self, frame: &Organized, i: usize) {
+        self.pixels += 1;
+        // Pixels without a return have no normal either.
+        if frame.normals[i] != Vector3::zeros() {
+            self.with_normal += 1;
+            self.point_sum += frame.points[i].coords;
+            self.normal_sum += frame.normals[i];
+        }
+    }
+
+    /// The centroid and unit mean normal, when any pixel has a normal.
+    fn plane(&self) -> Option<(Vector3<f32>, Vector3<f32>)> {
+        let normal = self.normal_sum.try_normalize(f32::EPSILON)?;
+        Some((self.point_sum / self.with_normal as f32, normal))
+    }
+}
+
 /// The parts of a face cut by [`split_flush_faces`] meet their neighbours afresh, by region
 /// growing's convex-edge test on the pieces each object has of each patch. A box's top could
 /// not join its front while that front was one face with the front of a box standing flush on
@@ -1002,14 +1029,10 @@ fn join_cut_parts(
     }
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
-    // Pieces: the pixels of one patch within one object, with their point and normal sums
-    // (over pixels that have a normal) and their size.
+    // Pieces: the pixels of one patch within one object.
     struct Piece {
         object: u32,
-        points: Vector3<f32>,
-        normals: Vector3<f32>,
-        with_normal: usize,
-        pixels: usize,
+        surface: SurfaceSums,
     }
     let mut index: HashMap<(u32, u32), usize> = HashMap::new();
     let mut pieces: Vec<Piece> = Vec::new();
@@ -1021,21 +1044,12 @@ fn join_cut_parts(
         let k = *index.entry((labels[i], faces[i])).or_insert_with(|| {
             pieces.push(Piece {
                 object: labels[i],
-                points: Vector3::zeros(),
-                normals: Vector3::zeros(),
-                with_normal: 0,
-                pixels: 0,
+                surface: SurfaceSums::default(),
             });
             pieces.len() - 1
         });
         piece_of[i] = k;
-        let piece = &mut pieces[k];
-        piece.pixels += 1;
-        if frame.normals[i] != Vector3::zeros() {
-            piece.points += frame.points[i].coords;
-            piece.normals += frame.normals[i];
-            piece.with_normal += 1;
-        }
+        pieces[k].surface.add(frame, i);
     }
     let cut_of: HashMap<u32, usize> = cuts
         .iter()
@@ -1071,10 +1085,14 @@ fn join_cut_parts(
         .collect();
     let deep = deep_pixels(&piece_image, pieces.len(), w, h);
     let face_of = |k: usize| -> Option<Face> {
-        let p = &pieces[k];
-        (p.pixels >= params.min_patch && p.with_normal > 0).then(|| Face {
-            centre: p.points / p.with_normal as f32,
-            normal: p.normals.normalize(),
+        let surface = &pieces[k].surface;
+        if surface.pixels < params.min_patch {
+            return None;
+        }
+        let (centre, normal) = surface.plane()?;
+        Some(Face {
+            centre,
+            normal,
             deep: deep[k],
         })
     };
@@ -1593,32 +1611,6 @@ const SMALL_BOX_SQUARE: f32 = 0.5;
 /// How many pixels without a return two faces of a small box may lie apart along a row or
 /// column and still touch.
 const HOLE_REACH: usize = 3;
-
-/// Pixels, and the points and normals of those with a normal, summed: where a surface lies.
-#[derive(Debug, Clone, Copy, Default)]
-struct SurfaceSums {
-    pixels: usize,
-    with_normal: usize,
-    point_sum: Vector3<f32>,
-    normal_sum: Vector3<f32>,
-}
-
-impl SurfaceSums {
-    fn add(&mut self, frame: &Organized, i: usize) {
-        self.pixels += 1;
-        if frame.valid(i) && frame.normals[i] != Vector3::zeros() {
-            self.with_normal += 1;
-            self.point_sum += frame.points[i].coords;
-            self.normal_sum += frame.normals[i];
-        }
-    }
-
-    /// The centroid and unit mean normal, when any pixel has a normal.
-    fn plane(&self) -> Option<(Vector3<f32>, Vector3<f32>)> {
-        let normal = self.normal_sum.try_normalize(f32::EPSILON)?;
-        Some((self.point_sum / self.with_normal as f32, normal))
-    }
-}
 
 /// Joins objects too small to keep (fewer than `min_object` pixels) that are the faces of one
 /// small box. Region growing joins faces across a border of continuous pixels, and a small box
