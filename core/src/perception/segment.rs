@@ -761,6 +761,24 @@ fn region_growing(
     // box's face showing beside this one is not noise on it.
     let colours = frame.region_colours(&region, count);
     let alike = |a: u32, b: u32| same_chroma(colours[a as usize], colours[b as usize], params);
+    let mut surfaces = vec![SurfaceSums::default(); count];
+    for (i, &r) in region.iter().enumerate() {
+        if r != NONE {
+            surfaces[r as usize].add(frame, i);
+        }
+    }
+    // Nor does it join the neighbour when it meets it in a hollow at a sharp turn, both with
+    // normals enough to tell: that is another surface, a face of a small box behind or on the
+    // neighbour, not noise on it. It then stays as it is rather than join the next neighbour,
+    // which it meets no better. Pieces of a few pixels have normals too noisy to judge.
+    let meets_in_hollow = |a: &SurfaceSums, b: &SurfaceSums| match (a.plane(), b.plane()) {
+        (Some((ca, na)), Some((cb, nb))) => {
+            a.with_normal.min(b.with_normal) >= HOLLOW_SURFACE_PIXELS
+                && na.dot(&nb) < HOLLOW_TURN_COS
+                && convexity(&ca, &na, &cb, &nb, params.parallel) < -SMALL_HOLLOW
+        }
+        _ => false,
+    };
     for r in small {
         let root = uf.find(r);
         if size[root as usize] >= params.min_patch && solid[root as usize] {
@@ -770,14 +788,17 @@ fn region_growing(
             .iter()
             .filter(|&&(n, _)| alike(r, n))
             .map(|&(n, _)| uf.find(n))
-            .find(|&n| n != root);
+            .find(|&n| n != root)
+            .filter(|&n| !meets_in_hollow(&surfaces[root as usize], &surfaces[n as usize]));
         if let Some(other) = target {
             let total = size[root as usize] + size[other as usize];
             let any_solid = solid[root as usize] || solid[other as usize];
+            let sums = surfaces[root as usize].merged(&surfaces[other as usize]);
             uf.union(root, other);
             let joined = uf.find(root) as usize;
             size[joined] = total;
             solid[joined] = any_solid;
+            surfaces[joined] = sums;
         }
     }
     // Patches are the regions after absorption: a face that noise broke into small pieces is
@@ -885,6 +906,18 @@ fn region_growing(
         .collect();
     (objects, patch_image)
 }
+
+/// The fewest pixels with a normal that a small region and the neighbour it would join must
+/// each have before a hollow between them keeps them apart (see [`region_growing`]).
+const HOLLOW_SURFACE_PIXELS: usize = 50;
+
+/// The cosine of the least turn between a small region's normal and its neighbour's that
+/// makes a hollow between them two surfaces (45 degrees).
+const HOLLOW_TURN_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
+
+/// How concave (convexity score, negated) the edge between a small region and a neighbour
+/// must be to keep them apart.
+const SMALL_HOLLOW: f32 = 0.1;
 
 /// Region growing's patches, indexed by region: the patch (root region) each region is in,
 /// and for each patch's root its pixels and its pixels deep inside it.
@@ -1002,6 +1035,16 @@ impl SurfaceSums {
             self.with_normal += 1;
             self.point_sum += frame.points[i].coords;
             self.normal_sum += frame.normals[i];
+        }
+    }
+
+    /// Both surfaces as one.
+    fn merged(&self, other: &SurfaceSums) -> SurfaceSums {
+        SurfaceSums {
+            pixels: self.pixels + other.pixels,
+            with_normal: self.with_normal + other.with_normal,
+            point_sum: self.point_sum + other.point_sum,
+            normal_sum: self.normal_sum + other.normal_sum,
         }
     }
 
@@ -2804,6 +2847,53 @@ mod tests {
         assert!(scores.every_object_apart(), "{scores:?}");
         let soap = scores.matches.iter().find(|m| m.truth == 4).expect("soap");
         assert!(soap.iou > 0.5, "{scores:?}");
+    }
+
+    #[test]
+    fn a_small_box_whose_faces_meet_the_top_it_stands_on_in_a_hollow_is_found() {
+        // Seed 2, scene 114. A cube stands on a tea box's top behind a leaning cereal box that
+        // hides all of it but one corner. Each of the corner's faces is too small to be a patch
+        // of its own; the tea box's top, which they meet in a hollow, took them in as noise.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.233951, 0.185398, 0.029826],
+                    [0.120000, 0.070000, 0.060000],
+                    [179.950864, -0.012067, 88.640498],
+                ),
+                (
+                    2,
+                    [0.118328, 0.196113, 0.017268],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.160363, -0.176492, -100.519693],
+                ),
+                (
+                    3,
+                    [0.216026, 0.225730, 0.094678],
+                    [0.070000, 0.070000, 0.070000],
+                    [176.859340, -89.929615, 165.586223],
+                ),
+                (
+                    4,
+                    [0.067412, 0.219540, 0.089535],
+                    [0.120000, 0.070000, 0.060000],
+                    [-79.045159, 60.639313, -11.220960],
+                ),
+                (
+                    5,
+                    [0.156830, 0.124022, 0.104724],
+                    [0.180000, 0.120000, 0.040000],
+                    [89.983484, -42.053838, 17.009225],
+                ),
+            ],
+            2,
+            114,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let cube = scores.matches.iter().find(|m| m.truth == 3).expect("cube");
+        assert!(cube.iou > 0.5, "{scores:?}");
     }
 
     #[test]
