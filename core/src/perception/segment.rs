@@ -769,8 +769,9 @@ fn region_growing(
     }
     // Nor does it join the neighbour when it meets it in a hollow at a sharp turn, both with
     // normals enough to tell: that is another surface, a face of a small box behind or on the
-    // neighbour, not noise on it. It then stays as it is rather than join the next neighbour,
-    // which it meets no better. Pieces of a few pixels have normals too noisy to judge.
+    // neighbour, not noise on it. It then joins only another small piece beside it (more of
+    // that small box), never the next patch, which it meets no better. Pieces of a few pixels
+    // have normals too noisy to judge.
     let meets_in_hollow = |a: &SurfaceSums, b: &SurfaceSums| match (a.plane(), b.plane()) {
         (Some((ca, na)), Some((cb, nb))) => {
             a.with_normal.min(b.with_normal) >= HOLLOW_SURFACE_PIXELS
@@ -784,12 +785,18 @@ fn region_growing(
         if size[root as usize] >= params.min_patch && solid[root as usize] {
             continue;
         }
-        let target = adjacent[r as usize]
+        let mut neighbours = adjacent[r as usize]
             .iter()
             .filter(|&&(n, _)| alike(r, n))
             .map(|&(n, _)| uf.find(n))
-            .find(|&n| n != root)
-            .filter(|&n| !meets_in_hollow(&surfaces[root as usize], &surfaces[n as usize]));
+            .filter(|&n| n != root);
+        let apart = |n: u32| meets_in_hollow(&surfaces[root as usize], &surfaces[n as usize]);
+        let target = match neighbours.next() {
+            Some(n) if apart(n) => {
+                neighbours.find(|&m| size[m as usize] < params.min_patch && !apart(m))
+            }
+            other => other,
+        };
         if let Some(other) = target {
             let total = size[root as usize] + size[other as usize];
             let any_solid = solid[root as usize] || solid[other as usize];
@@ -2894,6 +2901,71 @@ mod tests {
         assert!(scores.every_object_apart(), "{scores:?}");
         let cube = scores.matches.iter().find(|m| m.truth == 3).expect("cube");
         assert!(cube.iou > 0.5, "{scores:?}");
+    }
+
+    #[test]
+    fn a_bar_of_soap_seen_in_a_narrow_gap_between_two_boxes_is_found() {
+        // Seed 1, scene 118. A bar of soap at the back shows only down a gap 20 px wide between
+        // two boxes in front. The pieces its face breaks into meet the box beside the gap in a
+        // hollow; kept off it, they must still join one another to make an object.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.263548, 0.223709, 0.034867],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.052499, 0.065386, 116.170369],
+                ),
+                (
+                    2,
+                    [0.191598, 0.169622, 0.049868],
+                    [0.150000, 0.100000, 0.045000],
+                    [90.022981, -0.002784, -60.935970],
+                ),
+                (
+                    3,
+                    [0.211587, 0.215730, 0.124533],
+                    [0.120000, 0.070000, 0.060000],
+                    [-2.836257, 26.885380, 22.828633],
+                ),
+                (
+                    4,
+                    [0.289595, 0.104755, 0.059877],
+                    [0.120000, 0.070000, 0.060000],
+                    [29.910120, 89.993501, -139.270321],
+                ),
+                (
+                    5,
+                    [0.143536, 0.249499, 0.044886],
+                    [0.090000, 0.060000, 0.035000],
+                    [-172.365766, -89.998445, 113.538565],
+                ),
+                (
+                    6,
+                    [0.146916, 0.055608, 0.029874],
+                    [0.120000, 0.070000, 0.060000],
+                    [-179.991955, 0.004761, 146.452199],
+                ),
+                (
+                    7,
+                    [0.280713, 0.151989, 0.153269],
+                    [0.070000, 0.070000, 0.070000],
+                    [14.113237, 55.122065, -79.194750],
+                ),
+                (
+                    8,
+                    [0.072066, 0.176449, 0.061710],
+                    [0.120000, 0.070000, 0.060000],
+                    [-89.978009, -32.657972, 173.946982],
+                ),
+            ],
+            1,
+            118,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let soap = scores.matches.iter().find(|m| m.truth == 5).expect("soap");
+        assert!(soap.iou > 0.5, "{scores:?}");
     }
 
     #[test]
