@@ -685,12 +685,17 @@ pub(super) fn join_occluded(
                 // the two boxes stand flush and are of one height.
                 let one_colour = colours[pieces[a].faces[0] as usize].is_some()
                     && colours[pieces[b].faces[0] as usize].is_some();
-                let overlap = match tally.along_crease {
+                // The share of the shorter stretch that the two stretches along the crease have
+                // in common, and the gap between them where they have none.
+                let (overlap, gap) = match tally.along_crease {
                     [Some(x), Some(y)] => {
-                        (x.1.min(y.1) - x.0.max(y.0)).max(0.0)
-                            / (x.1 - x.0).min(y.1 - y.0).max(1e-6)
+                        let shared = x.1.min(y.1) - x.0.max(y.0);
+                        (
+                            shared.max(0.0) / (x.1 - x.0).min(y.1 - y.0).max(1e-6),
+                            (-shared).max(0.0),
+                        )
                     }
-                    _ => 1.0,
+                    _ => (1.0, f64::INFINITY),
                 };
                 let reaches = |k: usize| {
                     params.occluded_reach > 0.0
@@ -703,10 +708,6 @@ pub(super) fn join_occluded(
                 // front still comes up to the top's plane, and the two end near each other
                 // along their edge. (A box of the same height beside it meets the plane too;
                 // the hidden stretch of edge is what keeps most of those apart.)
-                let gap = match tally.along_crease {
-                    [Some(x), Some(y)] => (x.0.max(y.0) - x.1.min(y.1)).max(0.0),
-                    _ => f64::INFINITY,
-                };
                 let front_meets_top = gap <= MAX_HIDDEN_EDGE
                     && ((reaches(0) && nb.z >= MIN_TOP_UP) || (reaches(1) && na.z >= MIN_TOP_UP));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
