@@ -1,16 +1,18 @@
 //! Faces cut in two by an object in front of them. Region growing only joins pixels that touch,
 //! so the visible parts of a box face on either side of a nearer box come out as separate
-//! objects. Two pieces are one face again when they lie in one plane and the convex outline of
-//! both in the image (a plane rectangle projects to a convex quadrilateral) holds nothing but
-//! the two pieces and surfaces nearer than that plane, those surfaces cut the pieces apart,
-//! and one object among them borders both: whatever hides the gap stands in front. Two boxes
-//! flush side by side behind one box pass the same test only when they are also of one height
-//! and the box hides where they meet, which depth alone cannot tell apart. Two faces of one box
-//! whose shared edge is hidden join the same way: square to each other, each behind the other's
-//! plane, reaching along one stretch of the line where their planes cross (or each coming up
-//! to the other's plane, or a front coming up to a top that ends near it along that line, or,
-//! with colour, of one colour), with the hull judged against the surface the two planes make.
-//! Square faces join only when every face of the one box fits every face of the other.
+//! objects. Two pieces are one face again when they lie in one plane (a strip too narrow for a
+//! plane of its own when its points lie in the other's, unless that is a top) and the convex
+//! outline of both in the image (a plane rectangle projects to a convex quadrilateral) holds
+//! nothing but the two pieces and surfaces nearer than that plane, those surfaces cut the
+//! pieces apart, and one object among them borders both: whatever hides the gap stands in
+//! front. Two boxes flush side by side behind one box pass the same test only when they are
+//! also of one height and the box hides where they meet, which depth alone cannot tell apart.
+//! Two faces of one box whose shared edge is hidden join the same way: square to each other,
+//! each behind the other's plane, reaching along one stretch of the line where their planes
+//! cross (or each coming up to the other's plane, or a front coming up to a top that ends near
+//! it along that line, or, with colour, of one colour), with the hull judged against the
+//! surface the two planes make. Square faces join only when every face of the one box fits
+//! every face of the other.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -115,6 +117,30 @@ impl Piece {
             normal = -normal;
         }
         Some((centroid, normal, eigen.eigenvalues[k].max(0.0).sqrt()))
+    }
+
+    /// Whether the piece is too narrow to have a plane of its own and lies in the plane
+    /// through `centroid` with unit `normal`: its points on the face spread across their
+    /// narrower direction by no more than `tolerance` (the square root of their covariance's
+    /// middle eigenvalue), and their RMS distance from that plane is no more than `tolerance`
+    /// either. The fitted normal of a strip a few pixels wide is mostly noise.
+    fn thin_in_plane(
+        &self,
+        centroid: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        tolerance: f64,
+    ) -> bool {
+        if self.fit_count < 3 {
+            return false;
+        }
+        let n = self.fit_count as f64;
+        let mean = self.sum / n;
+        let covariance = self.sum_squares / n - mean * mean.transpose();
+        let mut spreads = SymmetricEigen::new(covariance).eigenvalues;
+        spreads.as_mut_slice().sort_by(f64::total_cmp);
+        let offset = normal.dot(&(mean - centroid));
+        let off_plane = normal.dot(&(covariance * normal)).max(0.0) + offset * offset;
+        spreads[1].max(0.0).sqrt() <= tolerance && off_plane.sqrt() <= tolerance
     }
 
     /// Convex hull of the pixel centres, counter-clockwise in image coordinates (monotone
@@ -599,11 +625,22 @@ pub(super) fn join_occluded(
                     } else {
                         ((cb, nb), ca)
                     };
-                let coplanar = na.dot(&nb) >= cos_angle
+                // A strip of a front seen down a narrow gap between goods in front is judged
+                // by its points alone. Not so beside a top: the tops of boxes of one height
+                // lie in one plane, and the camera, looking down on them at a low angle, sees
+                // the top of one behind another as such a strip.
+                let smaller = if pieces[a].fit_count >= pieces[b].fit_count {
+                    &pieces[b]
+                } else {
+                    &pieces[a]
+                };
+                let coplanar = (na.dot(&nb) >= cos_angle
                     && larger_normal
                         .dot(&(smaller_centroid - larger_centroid))
                         .abs()
-                        <= distance;
+                        <= distance)
+                    || (larger_normal.z < MIN_TOP_UP
+                        && smaller.thin_in_plane(&larger_centroid, &larger_normal, distance / 2.0));
                 // Two faces of one box whose shared edge is hidden: square to each other, each
                 // behind the other's plane.
                 let square = na.dot(&nb).abs() <= square_tolerance

@@ -2969,6 +2969,110 @@ mod tests {
     }
 
     #[test]
+    fn a_strip_of_a_face_seen_down_a_narrow_gap_joins_the_rest_of_the_face() {
+        // Seed 2, scene 103. A wide box at the back shows its front above a box in front and
+        // down a gap 13 px wide beside that box. The strip in the gap is too narrow for a
+        // plane of its own (the normal fitted to it is near square to the face), but its
+        // points lie in the plane of the front's larger piece: one face, one object.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.053339, 0.182321, 0.075268],
+                    [0.150000, 0.100000, 0.045000],
+                    [-36.288041, -89.495443, -90.790468],
+                ),
+                (
+                    2,
+                    [0.224820, 0.092779, 0.034854],
+                    [0.070000, 0.070000, 0.070000],
+                    [90.017076, 0.022588, 64.607818],
+                ),
+                (
+                    3,
+                    [0.214856, 0.219465, 0.062424],
+                    [0.180000, 0.120000, 0.040000],
+                    [63.444588, -0.007743, -10.723308],
+                ),
+                (
+                    4,
+                    [0.129849, 0.084820, 0.074884],
+                    [0.150000, 0.100000, 0.045000],
+                    [-30.888811, -89.994328, -167.960905],
+                ),
+                (
+                    5,
+                    [0.145507, 0.197662, 0.099471],
+                    [0.180000, 0.120000, 0.040000],
+                    [-117.267310, 19.656480, -36.906806],
+                ),
+                (
+                    6,
+                    [0.296257, 0.146543, 0.129680],
+                    [0.120000, 0.070000, 0.060000],
+                    [91.761422, 28.258578, -85.876076],
+                ),
+            ],
+            2,
+            103,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let back = scores
+            .matches
+            .iter()
+            .find(|m| m.truth == 3)
+            .expect("back box");
+        assert!(back.iou > 0.85, "{scores:?}");
+    }
+
+    #[test]
+    fn the_top_of_a_box_seen_as_a_strip_stays_off_another_top_of_its_height() {
+        // Seed 1, scene 13. Two boxes of one height stand apart behind a box in front; the far
+        // one's top shows as a strip too narrow for a plane of its own, lying in the near
+        // one's top plane. Tops of one height are that common, so a strip is not joined to a
+        // top by its points alone.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.218871, 0.160977, 0.029863],
+                    [0.120000, 0.070000, 0.060000],
+                    [-179.997277, 0.001651, 171.262578],
+                ),
+                (
+                    2,
+                    [0.076281, 0.205577, 0.034875],
+                    [0.070000, 0.070000, 0.070000],
+                    [-0.000004, -0.000029, 58.559222],
+                ),
+                (
+                    3,
+                    [0.080367, 0.102976, 0.029862],
+                    [0.120000, 0.070000, 0.060000],
+                    [0.003304, -0.000727, -179.490438],
+                ),
+                (
+                    4,
+                    [0.238453, 0.044434, 0.029881],
+                    [0.090000, 0.060000, 0.035000],
+                    [89.990816, 0.005180, 60.577222],
+                ),
+                (
+                    5,
+                    [0.140497, 0.142018, 0.077239],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.000429, 0.026155, 130.302025],
+                ),
+            ],
+            1,
+            13,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+    }
+
+    #[test]
     fn pieces_of_a_face_seen_in_a_gap_do_not_become_a_box_of_their_own() {
         // Seed 4, scene 35. The lower end of a tall box's front shows in a narrow gap between
         // two boxes in front, in two pieces too small to keep that meet at an angle as a small
