@@ -848,7 +848,8 @@ fn region_growing(
         }
     }
     let mut convex: Vec<(f32, u32, u32)> = Vec::new();
-    for ((a, b), line) in patch_borders {
+    for ((a, b), line) in &patch_borders {
+        let (a, b) = (*a, *b);
         let len = line.count;
         let (sa, sb) = (stats[a as usize], stats[b as usize]);
         if size[a as usize] < params.min_patch
@@ -861,7 +862,7 @@ fn region_growing(
         }
         let (ca, na) = (sa.0 / sa.2 as f32, sa.1.normalize());
         let (cb, nb) = (sb.0 / sb.2 as f32, sb.1.normalize());
-        let score = edge_score(&ca, &na, &cb, &nb, &line, params);
+        let score = edge_score(&ca, &na, &cb, &nb, line, params);
         if score >= params.convexity {
             convex.push((score, a, b));
         }
@@ -900,12 +901,22 @@ fn region_growing(
         faces.remove(&rb);
         faces.insert(uf.find(ra), joined);
     }
-    let face_of = |r: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(r)]);
     let patches = Patches {
         of: &patch,
         size: &size,
         deep: &deep,
     };
+    let surface_of = |p: u32| (stats[p as usize].2 > 0).then(|| plane_of(p));
+    join_across_bands(
+        &mut uf,
+        &mut faces,
+        &patches,
+        &patch_borders,
+        &surface_of,
+        &alike,
+        params,
+    );
+    let face_of = |r: u32| faces.get(&r).cloned().unwrap_or_else(|| vec![plane_of(r)]);
     join_bands(&mut uf, &patches, &borders, &face_of, &alike, params);
     let objects = region
         .iter()
@@ -1021,6 +1032,78 @@ fn join_bands(
             && !faces_of_two_boxes(&band_faces, &other_faces, params)
         {
             uf.union(band, other);
+        }
+    }
+}
+
+/// Joins two objects that meet across an edge band. Where a box's top meets its front, the
+/// rounded edge gives a band of its own whose normal lies between theirs; the band joins the
+/// front across a convex edge, and the top, which borders only the band, meets it at an edge
+/// too flat for the convex-edge test and stays apart. A band here is a patch smaller than
+/// [`BAND_PIXELS`] with no pixel deep inside it, already in an object with other faces. It
+/// brings in a neighbouring patch that has deep pixels when it bends with that patch (an edge
+/// no hollow, see [`BAND_HOLLOW`]), a deep face of its object meets the patch across a convex
+/// edge along the band's border with it, the two objects' faces could be one box's and, with
+/// colour, the band and the patch show one colour.
+fn join_across_bands(
+    uf: &mut UnionFind,
+    faces: &mut HashMap<u32, Vec<Face>>,
+    patches: &Patches,
+    borders: &BTreeMap<(u32, u32), BorderLine>,
+    surface_of: &dyn Fn(u32) -> Option<Face>,
+    alike: &dyn Fn(u32, u32) -> bool,
+    params: &SegmentParams,
+) {
+    let (size, deep) = (patches.size, patches.deep);
+    let big_enough = |p: u32| size[p as usize] >= params.min_patch;
+    for (&(a, b), line) in borders {
+        if line.count < params.min_border {
+            continue;
+        }
+        for (band, other) in [(a, b), (b, a)] {
+            let is_band = deep[band as usize] == 0 && size[band as usize] < BAND_PIXELS;
+            if !is_band || deep[other as usize] == 0 || !big_enough(band) || !big_enough(other) {
+                continue;
+            }
+            let (Some(band_face), Some(other_face)) = (surface_of(band), surface_of(other)) else {
+                continue;
+            };
+            let (x, y) = (uf.find(band), uf.find(other));
+            let Some(band_object) = faces.get(&x).filter(|f| f.len() >= 2).cloned() else {
+                continue;
+            };
+            let bends_with = convexity(
+                &band_face.centre,
+                &band_face.normal,
+                &other_face.centre,
+                &other_face.normal,
+                params.parallel,
+            ) >= -BAND_HOLLOW;
+            let across = band_object.iter().filter(|f| f.deep > 0).any(|f| {
+                edge_score(
+                    &f.centre,
+                    &f.normal,
+                    &other_face.centre,
+                    &other_face.normal,
+                    line,
+                    params,
+                ) >= params.convexity
+            });
+            let other_object = faces.get(&y).cloned().unwrap_or_else(|| vec![other_face]);
+            if x == y
+                || !bends_with
+                || !across
+                || !alike(band, other)
+                || faces_of_two_boxes(&band_object, &other_object, params)
+            {
+                continue;
+            }
+            uf.union(x, y);
+            let mut joined = band_object;
+            joined.extend(other_object);
+            faces.remove(&x);
+            faces.remove(&y);
+            faces.insert(uf.find(x), joined);
         }
     }
 }
@@ -3070,6 +3153,75 @@ mod tests {
         );
         let scores = found(&scene, &SegmentParams::default());
         assert!(scores.every_object_apart(), "{scores:?}");
+    }
+
+    #[test]
+    fn a_top_that_meets_its_front_only_across_the_rounded_edge_joins_it() {
+        // Seed 2, scene 51. A wide low box at the front: the rounded edge between its top and
+        // front is a band of its own that joins the front; the top borders only the band, at
+        // an edge too flat to count as convex, and was found as a second box.
+        let scene = evaluation_scene_of(
+            &[
+                (
+                    1,
+                    [0.138862, 0.119568, 0.019779],
+                    [0.180000, 0.120000, 0.040000],
+                    [0.020572, 0.026114, 0.006053],
+                ),
+                (
+                    2,
+                    [0.234872, 0.137648, 0.061758],
+                    [0.150000, 0.100000, 0.045000],
+                    [14.519461, 24.116101, 32.227244],
+                ),
+                (
+                    3,
+                    [0.106319, 0.208150, 0.029820],
+                    [0.090000, 0.060000, 0.035000],
+                    [-90.007786, -0.046043, -9.879474],
+                ),
+                (
+                    4,
+                    [0.236488, 0.094098, 0.111573],
+                    [0.150000, 0.100000, 0.045000],
+                    [-10.108816, 26.232200, -22.375013],
+                ),
+                (
+                    5,
+                    [0.255449, 0.234445, 0.091278],
+                    [0.120000, 0.070000, 0.060000],
+                    [-147.084612, -31.187759, -0.009338],
+                ),
+                (
+                    6,
+                    [0.060044, 0.100787, 0.074664],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.047220, -0.013763, -4.490220],
+                ),
+                (
+                    7,
+                    [0.073519, 0.179651, 0.091001],
+                    [0.120000, 0.070000, 0.060000],
+                    [-54.114449, -4.040626, -4.517787],
+                ),
+                (
+                    8,
+                    [0.281550, 0.045648, 0.132592],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.596942, 27.995680, 0.823708],
+                ),
+            ],
+            2,
+            51,
+        );
+        let scores = found(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
+        let low_box = scores
+            .matches
+            .iter()
+            .find(|m| m.truth == 1)
+            .expect("low box");
+        assert!(low_box.iou > 0.9, "{scores:?}");
     }
 
     #[test]
