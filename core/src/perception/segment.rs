@@ -195,7 +195,7 @@ impl Default for SegmentParams {
             convexity: 0.0,
             parallel: 0.3,
             min_border: 6,
-            edge_alignment: 0.8,
+            edge_alignment: 0.75,
             oblique: 25f32.to_radians(),
             oblique_pixels: 200,
             occluded_distance: 0.01,
