@@ -100,15 +100,20 @@ impl Piece {
         }
     }
 
-    /// The plane (the centroid of all points, the unit normal of the least-squares fit to the
-    /// points on the face, facing `eye`) and the RMS distance of those points from their fit.
-    fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    /// The mean and covariance of the points on the face, when there are enough for a plane.
+    fn fit_spread(&self) -> Option<(Vector3<f64>, Matrix3<f64>)> {
         if self.fit_count < 3 {
             return None;
         }
         let n = self.fit_count as f64;
-        let fit_centroid = self.sum / n;
-        let covariance = self.sum_squares / n - fit_centroid * fit_centroid.transpose();
+        let mean = self.sum / n;
+        Some((mean, self.sum_squares / n - mean * mean.transpose()))
+    }
+
+    /// The plane (the centroid of all points, the unit normal of the least-squares fit to the
+    /// points on the face, facing `eye`) and the RMS distance of those points from their fit.
+    fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+        let (_, covariance) = self.fit_spread()?;
         let centroid = self.point_sum / self.count as f64;
         let eigen = SymmetricEigen::new(covariance);
         let k = eigen.eigenvalues.imin();
@@ -130,12 +135,9 @@ impl Piece {
         normal: &Vector3<f64>,
         tolerance: f64,
     ) -> bool {
-        if self.fit_count < 3 {
+        let Some((mean, covariance)) = self.fit_spread() else {
             return false;
-        }
-        let n = self.fit_count as f64;
-        let mean = self.sum / n;
-        let covariance = self.sum_squares / n - mean * mean.transpose();
+        };
         let mut spreads = SymmetricEigen::new(covariance).eigenvalues;
         spreads.as_mut_slice().sort_by(f64::total_cmp);
         let offset = normal.dot(&(mean - centroid));
@@ -619,21 +621,16 @@ pub(super) fn join_occluded(
                 let gb = root(&group, pieces[b].object);
                 // The larger piece's plane is the surer one: a small piece's normal, a few
                 // degrees off, puts the far centroid centimetres from its plane.
-                let ((larger_centroid, larger_normal), smaller_centroid) =
+                let ((larger_centroid, larger_normal), (smaller_centroid, smaller)) =
                     if pieces[a].fit_count >= pieces[b].fit_count {
-                        ((ca, na), cb)
+                        ((ca, na), (cb, &pieces[b]))
                     } else {
-                        ((cb, nb), ca)
+                        ((cb, nb), (ca, &pieces[a]))
                     };
                 // A strip of a front seen down a narrow gap between goods in front is judged
                 // by its points alone. Not so beside a top: the tops of boxes of one height
                 // lie in one plane, and the camera, looking down on them at a low angle, sees
                 // the top of one behind another as such a strip.
-                let smaller = if pieces[a].fit_count >= pieces[b].fit_count {
-                    &pieces[b]
-                } else {
-                    &pieces[a]
-                };
                 let coplanar = (na.dot(&nb) >= cos_angle
                     && larger_normal
                         .dot(&(smaller_centroid - larger_centroid))

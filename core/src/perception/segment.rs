@@ -1069,9 +1069,6 @@ fn join_across_bands(
                 continue;
             };
             let (x, y) = (uf.find(band), uf.find(other));
-            let Some(band_object) = faces.get(&x).filter(|f| f.len() >= 2).cloned() else {
-                continue;
-            };
             let bends_with = convexity(
                 &band_face.centre,
                 &band_face.normal,
@@ -1079,6 +1076,12 @@ fn join_across_bands(
                 &other_face.normal,
                 params.parallel,
             ) >= -BAND_HOLLOW;
+            if x == y || !bends_with || !alike(band, other) {
+                continue;
+            }
+            let Some(band_object) = faces.get(&x).filter(|f| f.len() >= 2).cloned() else {
+                continue;
+            };
             let across = band_object.iter().filter(|f| f.deep > 0).any(|f| {
                 edge_score(
                     &f.centre,
@@ -1090,12 +1093,7 @@ fn join_across_bands(
                 ) >= params.convexity
             });
             let other_object = faces.get(&y).cloned().unwrap_or_else(|| vec![other_face]);
-            if x == y
-                || !bends_with
-                || !across
-                || !alike(band, other)
-                || faces_of_two_boxes(&band_object, &other_object, params)
-            {
+            if !across || faces_of_two_boxes(&band_object, &other_object, params) {
                 continue;
             }
             uf.union(x, y);
