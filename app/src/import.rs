@@ -25,7 +25,7 @@ use serde_json::json;
 
 use crate::progress;
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct FrameArgs {
     /// A depth image (16-bit PNG, 8-bit grey PNG/JPEG, 32-bit float TIFF) or an MCAP recording.
     file: PathBuf,
@@ -627,6 +627,24 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         objects = scene.objects.len();
         scene::save(&scene, &out).expect("a temporary folder is writable");
     });
+    // With the colour image registered to the depth, where the input has one: segmentation
+    // then also reads each face's dominant colour (`colour_join`).
+    let colour_path = depth_path.with_file_name(scene::format::RGB_FILE);
+    let import_colour_ms =
+        if colour_path.is_file() && depth_path.ends_with(scene::format::DEPTH_FILE) {
+            let with_colour = FrameArgs {
+                colour: Some(colour_path),
+                ..frame_args.clone()
+            };
+            read_frame(&with_colour)?;
+            Some(median_ms(args.runs, || {
+                let (frame, _) = read_frame(&with_colour).expect("the input was read once already");
+                let (scene, _) = scene_from_frame(frame, &params);
+                scene::save(&scene, &out).expect("a temporary folder is writable");
+            }))
+        } else {
+            None
+        };
     let (frame, _) = read_frame(&frame_args)?;
     let segment_ms = median_ms(args.runs, || {
         let _ = scene_from_frame(frame.clone(), &params);
@@ -672,6 +690,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         "runs": args.runs,
         "threads": rayon::current_num_threads(),
         "import_ms": import_ms,
+        "import_with_colour_ms": import_colour_ms,
         "segment_ms": segment_ms,
         "segment_euclidean_ms": euclidean_ms,
         "cloud_points": cloud.len(),
@@ -683,11 +702,12 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         println!(
-            "import of a {} x {} frame: {import_ms:.1} ms (segmentation {segment_ms:.1} ms, \
+            "import of a {} x {} frame: {import_ms:.1} ms{} (segmentation {segment_ms:.1} ms, \
              euclidean {euclidean_ms:.1} ms); on {} points: voxel grid {voxel_ms:.2} ms, RANSAC \
              plane {ransac_ms:.2} ms, clustering {} voxels {cluster_ms:.2} ms",
             frame.depth.width(),
             frame.depth.height(),
+            import_colour_ms.map_or(String::new(), |ms| format!(", {ms:.1} ms with colour")),
             cloud.len(),
             object_voxels.len()
         );

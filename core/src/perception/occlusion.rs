@@ -18,7 +18,9 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 
-use super::segment::{NONE, Organized, SegmentParams, four_neighbours, same_chroma};
+use super::segment::{
+    NONE, Organized, SegmentParams, distinct_colours, four_neighbours, same_chroma,
+};
 
 /// A face's pixels as a plane and an outline.
 #[derive(Debug, Clone)]
@@ -584,6 +586,9 @@ pub(super) fn join_occluded(
     // With colour, the two pieces must show one colour: boxes of one height flush behind one
     // box, which depth cannot tell from one face cut in two, mostly differ in it.
     let colours = frame.region_colours(faces, face_count);
+    // Where colour judges joins, no face of one piece may show another dominant colour than a
+    // face of the other.
+    let dominant = frame.dominant_colours(faces, face_count);
     let mut pieces: Vec<Piece> = by_face
         .into_values()
         .filter(|p| p.count >= params.min_patch)
@@ -651,10 +656,14 @@ pub(super) fn join_occluded(
                         params,
                     )
                     || pieces[a].faces.iter().any(|&x| {
-                        pieces[b]
-                            .faces
-                            .iter()
-                            .any(|&y| touching.contains(&(x.min(y), x.max(y))))
+                        pieces[b].faces.iter().any(|&y| {
+                            touching.contains(&(x.min(y), x.max(y)))
+                                || distinct_colours(
+                                    dominant[x as usize],
+                                    dominant[y as usize],
+                                    params,
+                                )
+                        })
                     })
                 {
                     continue;

@@ -93,6 +93,12 @@ pub struct SegmentParams {
     /// which shading leaves alone) differ by less than this. Separates goods of different
     /// colours whose fronts stand flush, which depth cannot. 0 leaves colour out.
     pub colour_jump: f32,
+    /// With a colour image registered to the depth: two patches whose dominant colours (the
+    /// chromaticity most of each patch's pixels show, which a print over part of a face leaves
+    /// alone) differ by this much or more are never joined into one object, by any step.
+    /// Region growing itself does not read it, so unlike `colour_jump` it never cuts a face.
+    /// 0 leaves it out.
+    pub colour_join: f32,
     /// Regions smaller than this (pixels) join the neighbour they share most border with.
     pub min_patch: usize,
     /// Two patches meeting at an edge are one object when the edge is convex by at least this
@@ -191,6 +197,7 @@ impl Default for SegmentParams {
             max_gap: 0.03,
             smoothness: 20f32.to_radians(),
             colour_jump: COLOUR_JUMP,
+            colour_join: COLOUR_JOIN,
             min_patch: 250,
             convexity: 0.0,
             parallel: 0.3,
@@ -259,6 +266,7 @@ impl SegmentParams {
             "max_gap" => self.max_gap = mm()?,
             "smoothness" => self.smoothness = degrees()?,
             "colour_jump" => self.colour_jump = number()? as f32,
+            "colour_join" => self.colour_join = number()? as f32,
             "min_patch" => self.min_patch = count()?,
             "convexity" => {
                 // The one signed parameter: a small negative value tolerates slightly concave
@@ -330,6 +338,9 @@ pub(super) struct Organized {
     /// Chromaticity (red and green shares of r + g + b) per pixel, from a colour image
     /// registered to the depth; None without one, NaN where a pixel is too dark to tell.
     chroma: Option<Vec<[f32; 2]>>,
+    /// Whether neighbouring pixels and regions are compared by colour (`colour_jump` above 0);
+    /// `chroma` may be there for dominant colours alone.
+    pixel_colour: bool,
 }
 
 impl Organized {
@@ -354,7 +365,7 @@ impl Organized {
     /// Mean chromaticity of each of `count` regions, None where colour is off or the region
     /// is too dark throughout to tell.
     pub(super) fn region_colours(&self, region: &[u32], count: usize) -> Vec<Option<[f32; 2]>> {
-        let Some(chroma) = &self.chroma else {
+        let Some(chroma) = self.chroma.as_ref().filter(|_| self.pixel_colour) else {
             return vec![None; count];
         };
         let mut sums = vec![([0.0f32; 2], 0usize); count];
@@ -371,10 +382,61 @@ impl Organized {
             .collect()
     }
 
+    /// The dominant chromaticity of each of `count` labels: the colour most of its pixels
+    /// show, from the fullest cell of a coarse histogram and the cells around it. None where
+    /// colour is off, where fewer than `DOMINANT_PIXELS` pixels are bright enough, or where no
+    /// colour holds `DOMINANT_SHARE` of them (a patch mostly print, or the band along the seam
+    /// of two boxes, half one colour and half the other).
+    pub(super) fn dominant_colours(&self, labels: &[u32], count: usize) -> Vec<Option<[f32; 2]>> {
+        let Some(chroma) = &self.chroma else {
+            return vec![None; count];
+        };
+        let cell = |v: f32| (v / DOMINANT_CELL).floor().clamp(0.0, 255.0) as u8;
+        let mut cells: HashMap<(u32, u8, u8), u32> = HashMap::new();
+        let mut bright = vec![0u32; count];
+        for (&l, c) in labels.iter().zip(chroma) {
+            if l != NONE && !c[0].is_nan() {
+                *cells.entry((l, cell(c[0]), cell(c[1]))).or_default() += 1;
+                bright[l as usize] += 1;
+            }
+        }
+        let mut fullest: Vec<Option<(u32, u8, u8)>> = vec![None; count];
+        for (&(l, r, g), &n) in &cells {
+            let best = &mut fullest[l as usize];
+            // Ties go to the lower cell, so the result does not depend on the map's order.
+            if best.is_none_or(|(m, br, bg)| n > m || (n == m && (r, g) < (br, bg))) {
+                *best = Some((n, r, g));
+            }
+        }
+        fullest
+            .iter()
+            .enumerate()
+            .map(|(l, best)| {
+                let (_, r, g) = (*best)?;
+                let (mut sum, mut n) = ([0.0f32; 2], 0u32);
+                for dr in -1i16..=1 {
+                    for dg in -1i16..=1 {
+                        let (cr, cg) = (r as i16 + dr, g as i16 + dg);
+                        if !(0..=255).contains(&cr) || !(0..=255).contains(&cg) {
+                            continue;
+                        }
+                        if let Some(&k) = cells.get(&(l as u32, cr as u8, cg as u8)) {
+                            sum[0] += k as f32 * (cr as f32 + 0.5) * DOMINANT_CELL;
+                            sum[1] += k as f32 * (cg as f32 + 0.5) * DOMINANT_CELL;
+                            n += k;
+                        }
+                    }
+                }
+                (bright[l] >= DOMINANT_PIXELS && n as f32 >= DOMINANT_SHARE * bright[l] as f32)
+                    .then(|| [sum[0] / n as f32, sum[1] / n as f32])
+            })
+            .collect()
+    }
+
     /// Whether neighbouring pixels show one colour, as far as the colour image tells.
     fn same_colour(&self, i: usize, j: usize, params: &SegmentParams) -> bool {
         // No chromaticities without a colour image or with `colour_jump` 0.
-        let Some(chroma) = &self.chroma else {
+        let Some(chroma) = self.chroma.as_ref().filter(|_| self.pixel_colour) else {
             return true;
         };
         let (a, b) = (chroma[i], chroma[j]);
@@ -394,6 +456,35 @@ pub(super) fn same_chroma(
     match (a, b) {
         (Some(x), Some(y)) => (x[0] - y[0]).hypot(x[1] - y[1]) < params.colour_jump,
         _ => true,
+    }
+}
+
+/// The side of a cell of the chromaticity histogram that finds a patch's dominant colour.
+const DOMINANT_CELL: f32 = 0.01;
+
+/// The fewest bright pixels a patch must have for a dominant colour.
+const DOMINANT_PIXELS: u32 = 100;
+
+/// The share of a patch's bright pixels its dominant colour must hold. A plain face shows its
+/// colour over 97 % and more; on printed packaging a band, a logo and text can be most of
+/// what shows of a face partly hidden, and a colour held by only 60 % split such boxes.
+const DOMINANT_SHARE: f32 = 0.8;
+
+/// Default of `SegmentParams::colour_join`.
+const COLOUR_JOIN: f32 = 0.04;
+
+/// Whether two dominant colours (see [`Organized::dominant_colours`]) belong to two objects;
+/// unknown ones say nothing.
+pub(super) fn distinct_colours(
+    a: Option<[f32; 2]>,
+    b: Option<[f32; 2]>,
+    params: &SegmentParams,
+) -> bool {
+    match (a, b) {
+        (Some(x), Some(y)) => {
+            params.colour_join > 0.0 && (x[0] - y[0]).hypot(x[1] - y[1]) >= params.colour_join
+        }
+        _ => false,
     }
 }
 
@@ -516,8 +607,12 @@ fn organize(
         footprint,
         eye,
         chroma: colour
-            .filter(|c| params.colour_jump > 0.0 && c.dimensions() == depth.dimensions())
+            .filter(|c| {
+                (params.colour_jump > 0.0 || params.colour_join > 0.0)
+                    && c.dimensions() == depth.dimensions()
+            })
             .map(chromaticity),
+        pixel_colour: params.colour_jump > 0.0,
     }
 }
 
@@ -837,6 +932,7 @@ fn region_growing(
         .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
         .collect();
     let deep = deep_pixels(&patch_image, count, w, h);
+    let dominant = frame.dominant_colours(&patch_image, count);
     let mut patch_borders: BTreeMap<(u32, u32), BorderLine> = BTreeMap::new();
     for (&(a, b), line) in &borders {
         let (pa, pb) = (patch[a as usize], patch[b as usize]);
@@ -881,6 +977,7 @@ fn region_growing(
             centre: s.0 / s.2 as f32,
             normal: s.1.normalize(),
             deep: deep[p as usize],
+            colour: dominant[p as usize],
         }
     };
     for (_, a, b) in convex {
@@ -1215,6 +1312,7 @@ fn join_cut_parts(
         .map(|&k| if k == usize::MAX { NONE } else { k as u32 })
         .collect();
     let deep = deep_pixels(&piece_image, pieces.len(), w, h);
+    let dominant = frame.dominant_colours(&piece_image, pieces.len());
     let face_of = |k: usize| -> Option<Face> {
         let surface = &pieces[k].surface;
         if surface.pixels < params.min_patch {
@@ -1225,6 +1323,7 @@ fn join_cut_parts(
             centre,
             normal,
             deep: deep[k],
+            colour: dominant[k],
         })
     };
     let mut convex: Vec<(f32, usize, usize)> = borders
@@ -1291,6 +1390,8 @@ struct Face {
     centre: Vector3<f32>,
     normal: Vector3<f32>,
     deep: usize,
+    /// The face's dominant colour, where `colour_join` is on and the colour image tells.
+    colour: Option<[f32; 2]>,
 }
 
 /// The width, in pixels, of the square a pixel must be the middle of to lie deep in its patch.
@@ -1358,6 +1459,9 @@ fn faces_of_two_boxes(a: &[Face], b: &[Face], params: &SegmentParams) -> bool {
     };
     a.iter().any(|x| {
         b.iter().any(|y| {
+            if distinct_colours(x.colour, y.colour, params) {
+                return true;
+            }
             let apart = x.normal.cross(&y.normal).norm();
             let oblique = params.oblique > 0.0
                 && sure(x)
@@ -2015,7 +2119,7 @@ fn thicken(b: OrientedBox, eye: &Point3<f64>, shelf: &Shelf, min: f64) -> Orient
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::{NoiseModel, render_noisy};
+    use crate::render::{NoiseModel, Packaging, render_noisy, render_noisy_packaged};
     use crate::scene::rotation_from_euler_xyz_degrees;
 
     fn scene_of(
@@ -2055,6 +2159,20 @@ mod tests {
         height: u32,
         noise_seed: u64,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let (camera, shelf, view) =
+            posed_rendering(boxes, width, height, noise_seed, Packaging::Plain);
+        (camera, shelf, view.depth, view.masks)
+    }
+
+    /// Boxes (centres, sizes, Euler angles) in the default shelf and camera, rendered with
+    /// the Kinect-class noise drawn from `noise_seed`, the goods packaged as `packaging`.
+    fn posed_rendering(
+        boxes: &[crate::testing::TurnedBox],
+        width: u32,
+        height: u32,
+        noise_seed: u64,
+        packaging: Packaging,
+    ) -> (Camera, Shelf, crate::render::Rendering) {
         let shelf = Shelf::default();
         let camera = Camera::default_for(&shelf, width, height);
         let boxes: Vec<(ObjectId, OrientedBox)> = boxes
@@ -2070,13 +2188,9 @@ mod tests {
                 )
             })
             .collect();
-        let view = render_noisy(
-            &camera,
-            &shelf,
-            &boxes,
-            Some(&NoiseModel::kinect(noise_seed)),
-        );
-        (camera, shelf, view.depth, view.masks)
+        let noise = NoiseModel::kinect(noise_seed);
+        let view = render_noisy_packaged(&camera, &shelf, &boxes, Some(&noise), packaging);
+        (camera, shelf, view)
     }
 
     /// Scene `scene` of seed `seed` of `cairn eval-segmentation`, as it scores it: its boxes
@@ -2102,6 +2216,31 @@ mod tests {
     ) -> super::super::evaluate::MaskScores {
         let (camera, shelf, depth, truth) = scene;
         let seg = segment(depth, None, camera, shelf, params);
+        super::super::evaluate::match_masks(truth, &seg.masks)
+    }
+
+    /// [`evaluation_scene_of`] with the colour image the evaluation renders for it, the goods
+    /// packaged as `packaging`.
+    fn evaluation_scene_in_colour_of(
+        boxes: &[crate::testing::TurnedBox],
+        seed: u64,
+        scene: u64,
+        packaging: Packaging,
+    ) -> ((Camera, Shelf, DepthImage, LabelImage), RgbImage) {
+        use super::super::evaluate::{as_imported, evaluation_scene_seed, visible_truth};
+        let noise_seed = evaluation_scene_seed(seed, scene);
+        let (camera, shelf, view) = posed_rendering(boxes, 640, 480, noise_seed, packaging);
+        let depth = as_imported(&view.depth);
+        let truth = visible_truth(&view.masks, &depth, SegmentParams::default().min_object);
+        ((camera, shelf, depth, truth), view.rgb)
+    }
+
+    fn found_in_colour(
+        (scene, colour): &((Camera, Shelf, DepthImage, LabelImage), RgbImage),
+        params: &SegmentParams,
+    ) -> super::super::evaluate::MaskScores {
+        let (camera, shelf, depth, truth) = scene;
+        let seg = segment(depth, Some(colour), camera, shelf, params);
         super::super::evaluate::match_masks(truth, &seg.masks)
     }
 
@@ -2446,7 +2585,7 @@ mod tests {
         assert_eq!(
             count(Some(&view.rgb), 0.0).predicted,
             1,
-            "0 leaves colour out"
+            "judging joins by dominant colour never cuts a face"
         );
     }
 
@@ -3815,15 +3954,15 @@ mod tests {
         let shelf = Shelf::default();
         let camera = Camera::default_for(&shelf, 640, 480);
         let view = render_noisy(&camera, &shelf, boxes, Some(&NoiseModel::kinect(3)));
-        let count = |colour_jump: f32| {
+        let count = |colour: Option<&RgbImage>| {
             let params = SegmentParams {
-                colour_jump,
+                colour_jump: 0.04,
                 ..SegmentParams::default()
             };
-            let seg = segment(&view.depth, Some(&view.rgb), &camera, &shelf, &params);
+            let seg = segment(&view.depth, colour, &camera, &shelf, &params);
             super::super::evaluate::match_masks(&view.masks, &seg.masks)
         };
-        (count(0.04), count(0.0))
+        (count(Some(&view.rgb)), count(None))
     }
 
     #[test]
@@ -3838,6 +3977,123 @@ mod tests {
         assert_eq!(with_colour.predicted, 3, "{with_colour:?}");
         assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
         assert_eq!(depth_only.predicted, 2, "the case the test is about");
+    }
+
+    #[test]
+    fn goods_of_two_colours_that_depth_would_join_stay_apart_by_their_dominant_colours() {
+        // Seed 4, scene 22: two boxes of one size lean alike, one on the other, their fronts
+        // flush and turned alike; depth joins them into one object. Their faces' dominant
+        // colours differ, so no step may join them.
+        let scene = evaluation_scene_in_colour_of(
+            &[
+                (
+                    1,
+                    [0.190056, 0.094563, 0.019831],
+                    [0.180000, 0.120000, 0.040000],
+                    [0.007853, -0.015118, -53.210328],
+                ),
+                (
+                    2,
+                    [0.210867, 0.122506, 0.069714],
+                    [0.090000, 0.060000, 0.035000],
+                    [-89.996709, -0.018083, -15.147886],
+                ),
+                (
+                    3,
+                    [0.063379, 0.162717, 0.059907],
+                    [0.120000, 0.070000, 0.060000],
+                    [18.640936, -23.362998, -128.745201],
+                ),
+                (
+                    4,
+                    [0.064018, 0.196525, 0.115307],
+                    [0.120000, 0.070000, 0.060000],
+                    [107.667509, -24.132074, -126.235080],
+                ),
+                (
+                    5,
+                    [0.156079, 0.057180, 0.074693],
+                    [0.120000, 0.070000, 0.060000],
+                    [-89.980827, -0.025573, -20.892348],
+                ),
+            ],
+            4,
+            22,
+            Packaging::Plain,
+        );
+        let with_colour = found_in_colour(&scene, &SegmentParams::default());
+        assert!(with_colour.every_object_apart(), "{with_colour:?}");
+        let without = SegmentParams {
+            colour_join: 0.0,
+            ..SegmentParams::default()
+        };
+        let depth_only = found_in_colour(&scene, &without);
+        assert!(!depth_only.joined.is_empty(), "the case the test is about");
+    }
+
+    #[test]
+    fn printed_goods_keep_their_faces_together_when_colours_judge_joins() {
+        // Seed 1, scene 46, in printed packaging: each face carries its own band, logo and
+        // text. Where a face shows mostly its print, its colour is no box's: it says nothing,
+        // and the faces of one box still join (judging a face by a colour that held 60 % of
+        // its pixels lost this scene).
+        let scene = evaluation_scene_in_colour_of(
+            &[
+                (
+                    1,
+                    [0.253788, 0.098196, 0.034875],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.000000, -0.000003, -0.000004],
+                ),
+                (
+                    2,
+                    [0.066327, 0.057372, 0.029815],
+                    [0.120000, 0.070000, 0.060000],
+                    [-0.003477, 0.018304, 0.000279],
+                ),
+                (
+                    3,
+                    [0.071669, 0.138499, 0.029846],
+                    [0.120000, 0.070000, 0.060000],
+                    [-0.013098, 0.000387, -0.000241],
+                ),
+                (
+                    4,
+                    [0.267999, 0.185795, 0.029856],
+                    [0.120000, 0.070000, 0.060000],
+                    [0.005835, -0.000888, 0.000136],
+                ),
+                (
+                    5,
+                    [0.097700, 0.061456, 0.089617],
+                    [0.120000, 0.070000, 0.060000],
+                    [-0.000595, 0.032469, 0.003824],
+                ),
+                (
+                    6,
+                    [0.073294, 0.054807, 0.154492],
+                    [0.070000, 0.070000, 0.070000],
+                    [0.005991, 0.024618, -0.012285],
+                ),
+                (
+                    7,
+                    [0.072867, 0.151424, 0.094707],
+                    [0.070000, 0.070000, 0.070000],
+                    [-0.027734, 0.000810, -0.003313],
+                ),
+                (
+                    8,
+                    [0.263368, 0.175361, 0.077213],
+                    [0.090000, 0.060000, 0.035000],
+                    [0.012761, -0.001707, 0.006428],
+                ),
+            ],
+            1,
+            46,
+            Packaging::Printed,
+        );
+        let scores = found_in_colour(&scene, &SegmentParams::default());
+        assert!(scores.every_object_apart(), "{scores:?}");
     }
 
     #[test]
