@@ -391,36 +391,46 @@ impl Organized {
         let Some(chroma) = &self.chroma else {
             return vec![None; count];
         };
-        let cell = |v: f32| (v / DOMINANT_CELL).floor().clamp(0.0, 255.0) as u8;
-        let mut cells: HashMap<(u32, u8, u8), u32> = HashMap::new();
-        let mut bright = vec![0u32; count];
-        for (&l, c) in labels.iter().zip(chroma) {
-            if l != NONE && !c[0].is_nan() {
-                *cells.entry((l, cell(c[0]), cell(c[1]))).or_default() += 1;
-                bright[l as usize] += 1;
+        let cell = |v: f32| (v / DOMINANT_CELL).floor().clamp(0.0, 255.0) as u64;
+        // Each pixel as its label and histogram cell in one sortable key: sorted, a label's
+        // cells lie together in cell order, counted as runs.
+        let key = |l: u64, r: u64, g: u64| (l << 16) | (r << 8) | g;
+        let mut keys: Vec<u64> = labels
+            .iter()
+            .zip(chroma)
+            .filter(|&(&l, c)| l != NONE && !c[0].is_nan())
+            .map(|(&l, c)| key(u64::from(l), cell(c[0]), cell(c[1])))
+            .collect();
+        keys.sort_unstable();
+        let mut cells: Vec<(u64, u32)> = Vec::new();
+        for k in keys {
+            match cells.last_mut() {
+                Some((last, n)) if *last == k => *n += 1,
+                _ => cells.push((k, 1)),
             }
         }
-        let mut fullest: Vec<Option<(u32, u8, u8)>> = vec![None; count];
-        for (&(l, r, g), &n) in &cells {
-            let best = &mut fullest[l as usize];
-            // Ties go to the lower cell, so the result does not depend on the map's order.
-            if best.is_none_or(|(m, br, bg)| n > m || (n == m && (r, g) < (br, bg))) {
-                *best = Some((n, r, g));
+        let mut bright = vec![0u32; count];
+        // The fullest cell of each label; ties go to the lower cell, which comes first.
+        let mut fullest: Vec<Option<(u32, u64)>> = vec![None; count];
+        for &(k, n) in &cells {
+            let l = (k >> 16) as usize;
+            bright[l] += n;
+            if fullest[l].is_none_or(|(m, _)| n > m) {
+                fullest[l] = Some((n, k));
             }
         }
         fullest
             .iter()
             .enumerate()
             .map(|(l, best)| {
-                let (_, r, g) = (*best)?;
+                let (_, k) = (*best)?;
+                let (r, g) = ((k >> 8) & 0xff, k & 0xff);
                 let (mut sum, mut n) = ([0.0f32; 2], 0u32);
-                for dr in -1i16..=1 {
-                    for dg in -1i16..=1 {
-                        let (cr, cg) = (r as i16 + dr, g as i16 + dg);
-                        if !(0..=255).contains(&cr) || !(0..=255).contains(&cg) {
-                            continue;
-                        }
-                        if let Some(&k) = cells.get(&(l as u32, cr as u8, cg as u8)) {
+                for cr in r.saturating_sub(1)..=(r + 1).min(255) {
+                    for cg in g.saturating_sub(1)..=(g + 1).min(255) {
+                        if let Ok(at) = cells.binary_search_by_key(&key(l as u64, cr, cg), |c| c.0)
+                        {
+                            let k = cells[at].1;
                             sum[0] += k as f32 * (cr as f32 + 0.5) * DOMINANT_CELL;
                             sum[1] += k as f32 * (cg as f32 + 0.5) * DOMINANT_CELL;
                             n += k;
