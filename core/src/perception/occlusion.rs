@@ -498,10 +498,12 @@ fn faces_of_one_box(
 
 /// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
 /// something nearer (see the module's comment). `labels` holds each pixel's object and `faces`
-/// its face, [`NONE`] for none; objects join by relabelling.
+/// its face, [`NONE`] for none; objects join by relabelling. Two pieces never join where a face
+/// of one and a face of the other show different `dominant` colours (indexed by face).
 pub(super) fn join_occluded(
     labels: &mut [u32],
     faces: &[u32],
+    dominant: &[Option<[f32; 2]>],
     frame: &Organized,
     params: &SegmentParams,
 ) {
@@ -586,9 +588,6 @@ pub(super) fn join_occluded(
     // With colour, the two pieces must show one colour: boxes of one height flush behind one
     // box, which depth cannot tell from one face cut in two, mostly differ in it.
     let colours = frame.region_colours(faces, face_count);
-    // Where colour judges joins, no face of one piece may show another dominant colour than a
-    // face of the other.
-    let dominant = frame.dominant_colours(faces, face_count);
     let mut pieces: Vec<Piece> = by_face
         .into_values()
         .filter(|p| p.count >= params.min_patch)

@@ -667,15 +667,21 @@ pub fn segment(
         })
         .collect();
 
-    let (mut labels, faces) = match params.method {
+    let (mut labels, faces, face_colours) = match params.method {
         Method::RegionGrowing => region_growing(&frame, &foreground, params),
         Method::Euclidean => {
             let labels = euclidean(&frame, &foreground, params);
-            (labels.clone(), labels)
+            let count = labels
+                .iter()
+                .filter(|&&l| l != NONE)
+                .max()
+                .map_or(0, |&l| l as usize + 1);
+            let colours = frame.dominant_colours(&labels, count);
+            (labels.clone(), labels, colours)
         }
     };
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
-    join_occluded(&mut labels, &faces, &frame, params);
+    join_occluded(&mut labels, &faces, &face_colours, &frame, params);
     if params.method == Method::RegionGrowing {
         let cut_parts = split_flush_faces(&mut labels, &faces, &frame, params);
         join_cut_parts(&mut labels, &faces, &frame, params, &cut_parts);
@@ -746,12 +752,13 @@ pub(super) fn four_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Ite
 /// whose normal stays within `smoothness` of the region's mean normal (comparing with the mean,
 /// not the neighbour, keeps a rounded edge from chaining two faces together). Then small regions
 /// join a neighbour, and patches meeting at convex edges join into objects.
-/// Returns each pixel's object and its face (the patch it grew in, after small regions joined).
+/// Returns each pixel's object, its face (the patch it grew in, after small regions joined) and
+/// each face's dominant colour (see [`Organized::dominant_colours`]), indexed by face.
 fn region_growing(
     frame: &Organized,
     foreground: &[bool],
     params: &SegmentParams,
-) -> (Vec<u32>, Vec<u32>) {
+) -> (Vec<u32>, Vec<u32>, Vec<Option<[f32; 2]>>) {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
     // Flatness: how far a pixel's normal is from its neighbours'. Bucketed, so seeds sort in
@@ -1029,7 +1036,7 @@ fn region_growing(
         .iter()
         .map(|&r| if r == NONE { NONE } else { uf.find(r) })
         .collect();
-    (objects, patch_image)
+    (objects, patch_image, dominant)
 }
 
 /// The fewest pixels with a normal that a small region and the neighbour it would join must
@@ -2211,13 +2218,7 @@ mod tests {
         seed: u64,
         scene: u64,
     ) -> (Camera, Shelf, DepthImage, LabelImage) {
-        use super::super::evaluate::{as_imported, evaluation_scene_seed, visible_truth};
-        let noise_seed = evaluation_scene_seed(seed, scene);
-        let (camera, shelf, depth, truth) = posed_scene_with_noise(boxes, 640, 480, noise_seed);
-        let depth = as_imported(&depth);
-        // As the evaluation does, objects hidden all but a few pixels are not counted.
-        let truth = visible_truth(&truth, &depth, SegmentParams::default().min_object);
-        (camera, shelf, depth, truth)
+        evaluation_scene_in_colour_of(boxes, seed, scene, Packaging::Plain).0
     }
 
     fn found(
@@ -2241,6 +2242,7 @@ mod tests {
         let noise_seed = evaluation_scene_seed(seed, scene);
         let (camera, shelf, view) = posed_rendering(boxes, 640, 480, noise_seed, packaging);
         let depth = as_imported(&view.depth);
+        // As the evaluation does, objects hidden all but a few pixels are not counted.
         let truth = visible_truth(&view.masks, &depth, SegmentParams::default().min_object);
         ((camera, shelf, depth, truth), view.rgb)
     }
