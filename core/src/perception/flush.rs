@@ -18,7 +18,7 @@ use nalgebra::{Point2, Point3, Vector2, Vector3};
 
 use super::plane::least_squares;
 use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
-use crate::scene::convex_hull;
+use crate::scene::{convex_hull, in_convex};
 
 /// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
 const CELL: f64 = 0.004;
@@ -28,7 +28,7 @@ const MIN_FACE_PIXELS: usize = 4000;
 /// whatever part they border.
 const MIN_PATCH_PIXELS: usize = 100;
 /// Each part of a cut face is at least this long and wide, metres.
-const MIN_PART_SIDE: f64 = 0.03;
+pub(super) const MIN_PART_SIDE: f64 = 0.03;
 /// The open area a cut must explain, square metres. Goods in front often hide part of a
 /// notch, so the open part of a true one can be small; much less lets wrong cuts through.
 const MIN_NOTCH_AREA: f64 = 4e-4;
@@ -455,15 +455,6 @@ impl FaceGrid {
             .map(|(_, a, b)| (a, b))
             .or(best.map(|(_, a, b)| (a, b)))
     }
-}
-
-/// Whether a point lies inside or on a convex polygon given counter-clockwise.
-fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
-    hull.len() >= 3
-        && (0..hull.len()).all(|k| {
-            let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
-            (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) >= -1e-9
-        })
 }
 
 impl FaceGrid {

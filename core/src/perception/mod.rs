@@ -5,6 +5,7 @@
 pub mod bag;
 pub mod cloud;
 pub mod cluster;
+mod colour;
 pub mod depth;
 pub mod evaluate;
 mod flush;

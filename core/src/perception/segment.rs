@@ -13,6 +13,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::cloud::{self, Bounds};
 use super::cluster::euclidean_clusters;
+use super::colour::{goods_parts, same_part};
 use super::flush::split_flush_faces;
 use super::obb::{DecompositionParams, decompose, face_box};
 use super::occlusion::join_occluded;
@@ -99,6 +100,12 @@ pub struct SegmentParams {
     /// Region growing itself does not read it, so unlike `colour_jump` it never cuts a face.
     /// 0 leaves it out.
     pub colour_join: f32,
+    /// With a colour image and `colour_join`: a patch region growing grew over two goods of
+    /// different colours (no dominant colour, two colours each on a convex part of it) is
+    /// grown again with the two parts kept apart, when at most this share of either colour's
+    /// pixels lies inside the convex hull of the other's. Print on a face lies inside the hull
+    /// of the face's own colour. 0 turns it off.
+    pub colour_split: f32,
     /// Regions smaller than this (pixels) join the neighbour they share most border with.
     pub min_patch: usize,
     /// Two patches meeting at an edge are one object when the edge is convex by at least this
@@ -198,6 +205,7 @@ impl Default for SegmentParams {
             smoothness: 20f32.to_radians(),
             colour_jump: COLOUR_JUMP,
             colour_join: COLOUR_JOIN,
+            colour_split: COLOUR_SPLIT,
             min_patch: 250,
             convexity: 0.0,
             parallel: 0.3,
@@ -267,6 +275,7 @@ impl SegmentParams {
             "smoothness" => self.smoothness = degrees()?,
             "colour_jump" => self.colour_jump = number()? as f32,
             "colour_join" => self.colour_join = number()? as f32,
+            "colour_split" => self.colour_split = number()?.min(1.0) as f32,
             "min_patch" => self.min_patch = count()?,
             "convexity" => {
                 // The one signed parameter: a small negative value tolerates slightly concave
@@ -337,10 +346,13 @@ pub(super) struct Organized {
     pub(super) eye: Point3<f32>,
     /// Chromaticity (red and green shares of r + g + b) per pixel, from a colour image
     /// registered to the depth; None without one, NaN where a pixel is too dark to tell.
-    chroma: Option<Vec<[f32; 2]>>,
+    pub(super) chroma: Option<Vec<[f32; 2]>>,
     /// Whether neighbouring pixels and regions are compared by colour (`colour_jump` above 0);
     /// `chroma` may be there for dominant colours alone.
     pixel_colour: bool,
+    /// The part of a patch of several goods each pixel is on (see [`goods_parts`]), when
+    /// region growing runs again to keep such patches' parts apart.
+    parts: Option<Vec<u32>>,
 }
 
 impl Organized {
@@ -395,20 +407,13 @@ impl Organized {
         // Each pixel as its label and histogram cell in one sortable key: sorted, a label's
         // cells lie together in cell order, counted as runs.
         let key = |l: u64, r: u64, g: u64| (l << 16) | (r << 8) | g;
-        let mut keys: Vec<u64> = labels
+        let keys: Vec<u64> = labels
             .iter()
             .zip(chroma)
             .filter(|&(&l, c)| l != NONE && !c[0].is_nan())
             .map(|(&l, c)| key(u64::from(l), cell(c[0]), cell(c[1])))
             .collect();
-        keys.sort_unstable();
-        let mut cells: Vec<(u64, u32)> = Vec::new();
-        for k in keys {
-            match cells.last_mut() {
-                Some((last, n)) if *last == k => *n += 1,
-                _ => cells.push((k, 1)),
-            }
-        }
+        let cells = counted(keys);
         let mut bright = vec![0u32; count];
         // The fullest cell of each label; ties go to the lower cell, which comes first.
         let mut fullest: Vec<Option<(u32, u64)>> = vec![None; count];
@@ -424,21 +429,13 @@ impl Organized {
             .enumerate()
             .map(|(l, best)| {
                 let (_, k) = (*best)?;
-                let (r, g) = ((k >> 8) & 0xff, k & 0xff);
-                let (mut sum, mut n) = ([0.0f32; 2], 0u32);
-                for cr in r.saturating_sub(1)..=(r + 1).min(255) {
-                    for cg in g.saturating_sub(1)..=(g + 1).min(255) {
-                        if let Ok(at) = cells.binary_search_by_key(&key(l as u64, cr, cg), |c| c.0)
-                        {
-                            let k = cells[at].1;
-                            sum[0] += k as f32 * (cr as f32 + 0.5) * DOMINANT_CELL;
-                            sum[1] += k as f32 * (cg as f32 + 0.5) * DOMINANT_CELL;
-                            n += k;
-                        }
-                    }
-                }
+                let (colour, n) = colour_around((k >> 8) & 0xff, k & 0xff, |r, g| {
+                    cells
+                        .binary_search_by_key(&key(l as u64, r, g), |c| c.0)
+                        .map_or(0, |at| cells[at].1)
+                });
                 (bright[l] >= DOMINANT_PIXELS && n as f32 >= DOMINANT_SHARE * bright[l] as f32)
-                    .then(|| [sum[0] / n as f32, sum[1] / n as f32])
+                    .then_some(colour)
             })
             .collect()
     }
@@ -469,8 +466,36 @@ pub(super) fn same_chroma(
     }
 }
 
+/// Each distinct key once, in order, with how often it occurs.
+pub(super) fn counted<K: Ord + Copy>(mut keys: Vec<K>) -> Vec<(K, u32)> {
+    keys.sort_unstable();
+    let mut runs: Vec<(K, u32)> = Vec::new();
+    for k in keys {
+        match runs.last_mut() {
+            Some((last, n)) if *last == k => *n += 1,
+            _ => runs.push((k, 1)),
+        }
+    }
+    runs
+}
+
+/// The mean chromaticity of the histogram cell (`r`, `g`) and its eight neighbours, weighted by
+/// the pixels `count` gives each cell, and how many pixels that is.
+pub(super) fn colour_around(r: u64, g: u64, count: impl Fn(u64, u64) -> u32) -> ([f32; 2], u32) {
+    let (mut sum, mut n) = ([0.0f32; 2], 0u32);
+    for cr in r.saturating_sub(1)..=(r + 1).min(255) {
+        for cg in g.saturating_sub(1)..=(g + 1).min(255) {
+            let k = count(cr, cg);
+            sum[0] += k as f32 * (cr as f32 + 0.5) * DOMINANT_CELL;
+            sum[1] += k as f32 * (cg as f32 + 0.5) * DOMINANT_CELL;
+            n += k;
+        }
+    }
+    ([sum[0] / n as f32, sum[1] / n as f32], n)
+}
+
 /// The side of a cell of the chromaticity histogram that finds a patch's dominant colour.
-const DOMINANT_CELL: f32 = 0.01;
+pub(super) const DOMINANT_CELL: f32 = 0.01;
 
 /// The fewest bright pixels a patch must have for a dominant colour.
 const DOMINANT_PIXELS: u32 = 100;
@@ -482,6 +507,9 @@ const DOMINANT_SHARE: f32 = 0.8;
 
 /// Default of `SegmentParams::colour_join`.
 const COLOUR_JOIN: f32 = 0.04;
+
+/// Default of `SegmentParams::colour_split`.
+const COLOUR_SPLIT: f32 = 0.1;
 
 /// Whether two dominant colours (see [`Organized::dominant_colours`]) belong to two objects;
 /// unknown ones say nothing.
@@ -623,6 +651,7 @@ fn organize(
             })
             .map(chromaticity),
         pixel_colour: params.colour_jump > 0.0,
+        parts: None,
     }
 }
 
@@ -634,7 +663,7 @@ pub fn segment(
     shelf: &Shelf,
     params: &SegmentParams,
 ) -> Segmentation {
-    let frame = organize(depth, colour, camera, params);
+    let mut frame = organize(depth, colour, camera, params);
     let bounds = Bounds::around(shelf, params.margin, params.front_reach);
     // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
@@ -668,7 +697,16 @@ pub fn segment(
         .collect();
 
     let (mut labels, faces, face_colours) = match params.method {
-        Method::RegionGrowing => region_growing(&frame, &foreground, params),
+        Method::RegionGrowing => {
+            let grown = region_growing(&frame, &foreground, params);
+            match goods_parts(&frame, &grown.1, &grown.2, params) {
+                Some(parts) => {
+                    frame.parts = Some(parts);
+                    region_growing(&frame, &foreground, params)
+                }
+                None => grown,
+            }
+        }
         Method::Euclidean => {
             let labels = euclidean(&frame, &foreground, params);
             let count = labels
@@ -804,6 +842,7 @@ fn region_growing(
                 }
                 if frame.continuous(i, j, params)
                     && frame.same_colour(i, j, params)
+                    && frame.parts.as_ref().is_none_or(|p| same_part(p[i], p[j]))
                     && frame.normals[j].dot(&mean) >= cos_smooth
                 {
                     region[j] = id;
@@ -2582,22 +2621,33 @@ mod tests {
         };
         let boxes = [block(1, 0.03), block(2, 0.09)];
         let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
-        let count = |colour: Option<&RgbImage>, colour_jump: f32| {
+        let count = |colour: Option<&RgbImage>, colour_jump: f32, colour_split: f32| {
             let params = SegmentParams {
                 colour_jump,
+                colour_split,
                 ..SegmentParams::default()
             };
             let seg = segment(&view.depth, colour, &camera, &shelf, &params);
             super::super::evaluate::match_masks(&view.masks, &seg.masks)
         };
-        let with_colour = count(Some(&view.rgb), 0.04);
-        assert_eq!(with_colour.predicted, 2, "{with_colour:?}");
-        assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
-        assert_eq!(count(None, 0.04).predicted, 1, "depth alone sees one block");
+        let split = SegmentParams::default().colour_split;
+        let with_colour_jump = count(Some(&view.rgb), 0.04, split);
+        assert_eq!(with_colour_jump.predicted, 2, "{with_colour_jump:?}");
+        assert!(with_colour_jump.mean_iou() > 0.9, "{with_colour_jump:?}");
+        // By default the block is one patch of two colours, each over a rectangle of its own,
+        // and region growing runs again with the two kept apart.
+        let by_default = count(Some(&view.rgb), 0.0, split);
+        assert_eq!(by_default.predicted, 2, "{by_default:?}");
+        assert!(by_default.mean_iou() > 0.9, "{by_default:?}");
         assert_eq!(
-            count(Some(&view.rgb), 0.0).predicted,
+            count(None, 0.0, split).predicted,
             1,
-            "judging joins by dominant colour never cuts a face"
+            "depth alone sees one block"
+        );
+        assert_eq!(
+            count(Some(&view.rgb), 0.0, 0.0).predicted,
+            1,
+            "judging joins by dominant colour alone never cuts a face"
         );
     }
 
@@ -3989,6 +4039,65 @@ mod tests {
         assert_eq!(with_colour.predicted, 3, "{with_colour:?}");
         assert!(with_colour.mean_iou() > 0.9, "{with_colour:?}");
         assert_eq!(depth_only.predicted, 2, "the case the test is about");
+    }
+
+    #[test]
+    fn a_band_printed_along_a_face_edge_is_not_cut_off_as_goods_of_its_own() {
+        // Seed 1, scene 39, printed: a face whose print has a band along one edge shows two
+        // colours, each over a convex part of it, as two boxes standing flush would. The band
+        // is narrower than any part of a face cut by depth, so the face stays whole.
+        let scene = evaluation_scene_in_colour_of(
+            &[
+                (
+                    1,
+                    [0.160247, 0.147836, 0.022257],
+                    [0.150000, 0.100000, 0.045000],
+                    [-179.979613, 0.002462, -139.073992],
+                ),
+                (
+                    2,
+                    [0.254815, 0.079684, 0.053470],
+                    [0.180000, 0.120000, 0.040000],
+                    [37.786800, -0.809110, 79.368655],
+                ),
+                (
+                    3,
+                    [0.122532, 0.215257, 0.061209],
+                    [0.120000, 0.070000, 0.060000],
+                    [42.110920, 17.083404, -157.147755],
+                ),
+                (
+                    4,
+                    [0.059441, 0.066428, 0.029876],
+                    [0.090000, 0.060000, 0.035000],
+                    [89.999865, -0.000009, -6.679652],
+                ),
+                (
+                    5,
+                    [0.262817, 0.227509, 0.074940],
+                    [0.150000, 0.100000, 0.045000],
+                    [2.047638, 89.807413, -132.672175],
+                ),
+                (
+                    6,
+                    [0.069624, 0.220096, 0.171281],
+                    [0.150000, 0.100000, 0.045000],
+                    [102.390971, 72.671005, 11.997884],
+                ),
+                (
+                    7,
+                    [0.149902, 0.164645, 0.127817],
+                    [0.180000, 0.120000, 0.040000],
+                    [115.815026, 14.519235, -139.530024],
+                ),
+            ],
+            1,
+            39,
+            Packaging::Printed,
+        );
+        let scores = found_in_colour(&scene, &SegmentParams::default());
+        assert_eq!(scores.predicted, 7, "{scores:?}");
+        assert!(scores.mean_iou() > 0.9, "{scores:?}");
     }
 
     #[test]

@@ -100,6 +100,15 @@ pub fn euler_xyz_degrees(rotation: &UnitQuaternion<f64>) -> [f64; 3] {
     [x.to_degrees(), y.to_degrees(), z.to_degrees()]
 }
 
+/// Whether a point lies inside or on a convex polygon given counter-clockwise.
+pub fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
+    hull.len() >= 3
+        && (0..hull.len()).all(|k| {
+            let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+            (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) >= -1e-9
+        })
+}
+
 /// Convex hull in counter-clockwise order (Andrew's monotone chain); collinear points dropped.
 pub fn convex_hull(mut pts: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
     pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));

@@ -15,7 +15,9 @@ use image::{ImageBuffer, Luma};
 
 pub use camera::{Camera, Intrinsics};
 pub use format::{Problem, SceneError, load, save};
-pub use geometry::{OrientedBox, convex_hull, euler_xyz_degrees, rotation_from_euler_xyz_degrees};
+pub use geometry::{
+    OrientedBox, convex_hull, euler_xyz_degrees, in_convex, rotation_from_euler_xyz_degrees,
+};
 
 /// Object ids are the values of the 16-bit instance mask; 0 is the background.
 pub type ObjectId = u16;
