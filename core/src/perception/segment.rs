@@ -508,8 +508,10 @@ const DOMINANT_SHARE: f32 = 0.8;
 /// Default of `SegmentParams::colour_join`.
 const COLOUR_JOIN: f32 = 0.04;
 
-/// Default of `SegmentParams::colour_split`.
-const COLOUR_SPLIT: f32 = 0.1;
+/// Default of `SegmentParams::colour_split`: the least value of the plateau that seeds 1 to 5
+/// of the evaluation give (docs/import.md), well short of 1, where print stops counting as
+/// print.
+const COLOUR_SPLIT: f32 = 0.3;
 
 /// Whether two dominant colours (see [`Organized::dominant_colours`]) belong to two objects;
 /// unknown ones say nothing.
