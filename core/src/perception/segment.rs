@@ -100,11 +100,12 @@ pub struct SegmentParams {
     /// Region growing itself does not read it, so unlike `colour_jump` it never cuts a face.
     /// 0 leaves it out.
     pub colour_join: f32,
-    /// With a colour image and `colour_join`: a patch region growing grew over two goods of
-    /// different colours (no dominant colour, two colours each on a convex part of it) is
-    /// grown again with the two parts kept apart, when at most this share of either colour's
-    /// pixels lies inside the convex hull of the other's. Print on a face lies inside the hull
-    /// of the face's own colour. 0 turns it off.
+    /// With a colour image and `colour_join`: a patch region growing grew over goods of
+    /// different colours (no dominant colour; up to four colours, each on a convex part of it
+    /// at least 30 mm wide) is grown again with those parts kept apart, when of each two of
+    /// its colours at most this share of the fewer's pixels lies inside the convex hull of
+    /// the other's. Print on a face lies inside the hull of the face's own colour. 0 turns
+    /// it off.
     pub colour_split: f32,
     /// Regions smaller than this (pixels) join the neighbour they share most border with.
     pub min_patch: usize,
