@@ -16,7 +16,7 @@ use super::segment::{
     DOMINANT_CELL, NONE, Organized, SegmentParams, colour_around, counted, distinct_colours,
     four_neighbours,
 };
-use crate::scene::{convex_hull, in_convex};
+use crate::scene::{axes_square_to, convex_hull, in_convex};
 
 /// How near (in chromaticity) a pixel's colour must lie to one of a patch's colours to count
 /// for it, as a share of `colour_join`, the least distance between two of them: at a half, no
@@ -260,13 +260,7 @@ fn narrowest_width(frame: &Organized, pixels: impl Iterator<Item = usize>) -> f6
     let Some(normal) = normal.try_normalize(1e-12) else {
         return 0.0;
     };
-    let across = if normal.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = normal.cross(&across).normalize();
-    let e2 = normal.cross(&e1);
+    let (e1, e2) = axes_square_to(&normal);
     let hull = convex_hull(
         points
             .iter()

@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Point3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 
-use crate::scene::OrientedBox;
+use crate::scene::{OrientedBox, axes_square_to};
 
 /// The PCA box of a set of points: axes are the eigenvectors of their covariance, extents the
 /// points' spread along them. None for fewer than three points.
@@ -108,13 +108,7 @@ pub fn face_box(
         .map(|(a1, _)| a1);
     let a1 = second.unwrap_or_else(|| {
         // Main spread of the points in the plane square to a0.
-        let helper = if a0.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let u = a0.cross(&helper).normalize();
-        let v = a0.cross(&u);
+        let (u, v) = axes_square_to(&a0);
         let n = points.len() as f64;
         let mean = points
             .iter()

@@ -100,6 +100,19 @@ pub fn euler_xyz_degrees(rotation: &UnitQuaternion<f64>) -> [f64; 3] {
     [x.to_degrees(), y.to_degrees(), z.to_degrees()]
 }
 
+/// Two unit axes square to each other and to the unit vector `normal`: a frame for the plane
+/// square to it.
+pub fn axes_square_to(normal: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    // Any axis not near `normal` does; x unless `normal` lies almost along it.
+    let helper = if normal.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let u = normal.cross(&helper).normalize();
+    (u, normal.cross(&u))
+}
+
 /// Whether a point lies inside or on a convex polygon given counter-clockwise.
 pub fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
     hull.len() >= 3

@@ -16,7 +16,8 @@ use image::{ImageBuffer, Luma};
 pub use camera::{Camera, Intrinsics};
 pub use format::{Problem, SceneError, load, save};
 pub use geometry::{
-    OrientedBox, convex_hull, euler_xyz_degrees, in_convex, rotation_from_euler_xyz_degrees,
+    OrientedBox, axes_square_to, convex_hull, euler_xyz_degrees, in_convex,
+    rotation_from_euler_xyz_degrees,
 };
 
 /// Object ids are the values of the 16-bit instance mask; 0 is the background.
