@@ -120,6 +120,8 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/Error"
+        "500":
+          $ref: "#/components/responses/Storage"
   /v1/plans/{id}:
     get:
       operationId: getPlan
@@ -160,6 +162,8 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/Error"
+        "500":
+          $ref: "#/components/responses/Storage"
 components:
   securitySchemes:
     bearer:
@@ -179,6 +183,15 @@ components:
         WWW-Authenticate:
           schema:
             type: string
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/Error"
+    Storage:
+      description: |
+        The cell could not write the change to its state folder (`storage`: disk full, folder
+        read-only), so the change did not happen: a submission is not queued, an abort is not
+        made. Retry once the cell's disk is fixed; `health` reports the error meanwhile.
       content:
         application/json:
           schema:
@@ -208,11 +221,24 @@ components:
           description: With `idempotency_key_reused`, the plan the key belongs to.
     Health:
       type: object
-      required: [status, plans, accepted, running]
+      required: [status, plans, accepted, running, worker_restarts, last_fault, storage_error]
       properties:
         status:
           type: string
-          enum: [ok]
+          enum: [ok, degraded]
+          description: "`degraded` while the last write to the state folder failed."
+        worker_restarts:
+          type: integer
+          minimum: 0
+          description: Times the executor's worker failed and was started again.
+        last_fault:
+          type: string
+          nullable: true
+          description: What the worker's last failure was.
+        storage_error:
+          type: string
+          nullable: true
+          description: Why the last write to the state folder failed, until a write succeeds.
         plans:
           type: integer
           minimum: 0

@@ -4,6 +4,10 @@ import { chromium } from "playwright-core";
 import { serve } from "./serve.mjs";
 
 const [recording, screenshot] = process.argv.slice(2);
+// The least of the screenshot that must be the recording's colour: measured on the sample
+// scenes' recording, with room below.
+const MIN_SATURATED = 0.02;
+const MIN_COLOURS = 200;
 if (!recording) {
   console.error("usage: node test.mjs FILE.rrd [SCREENSHOT.png]");
   process.exit(2);
@@ -58,7 +62,37 @@ try {
     errors.push("the page stopped responding after the recording loaded");
   } else {
     if (size[0] < 100 || size[1] < 100) errors.push(`canvas is only ${size[0]} x ${size[1]}`);
-    if (screenshot) await page.screenshot({ path: screenshot });
+    const shot = await page.screenshot(screenshot ? { path: screenshot } : {});
+    // What is drawn, not that a canvas exists: the viewer's own chrome is grey, and the
+    // recording's colour images, heatmaps and boxes are what put saturated colour on screen.
+    const drawn = await page.evaluate(async (png) => {
+      const image = new Image();
+      image.src = `data:image/png;base64,${png}`;
+      await image.decode();
+      const canvas = document.createElement("canvas");
+      canvas.width = image.width;
+      canvas.height = image.height;
+      const context = canvas.getContext("2d");
+      context.drawImage(image, 0, 0);
+      const data = context.getImageData(0, 0, canvas.width, canvas.height).data;
+      let saturated = 0;
+      const colours = new Set();
+      for (let i = 0; i < data.length; i += 4) {
+        const [r, g, b] = [data[i], data[i + 1], data[i + 2]];
+        if (Math.max(r, g, b) - Math.min(r, g, b) > 60) saturated += 1;
+        colours.add(((r >> 4) << 8) | ((g >> 4) << 4) | (b >> 4));
+      }
+      return { saturated: saturated / (data.length / 4), colours: colours.size };
+    }, shot.toString("base64"));
+    console.log(
+      `drawn: ${(100 * drawn.saturated).toFixed(1)} % saturated pixels, ${drawn.colours} colours`,
+    );
+    if (drawn.saturated < MIN_SATURATED || drawn.colours < MIN_COLOURS) {
+      errors.push(
+        `the viewer shows no recording: ${(100 * drawn.saturated).toFixed(2)} % saturated ` +
+          `pixels (at least ${100 * MIN_SATURATED} %), ${drawn.colours} colours (at least ${MIN_COLOURS})`,
+      );
+    }
   }
   if (!fetched) errors.push("the viewer never fetched the recording");
 } catch (e) {

@@ -30,7 +30,7 @@ pub struct RobotSimArgs {
     scenes: Vec<PathBuf>,
     /// Multiplies the robot's per-step durations (1 = a real arm's pace, 0 = as fast as the
     /// twin computes).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::args::time_scale)]
     time_scale: f64,
 }
 
@@ -43,7 +43,7 @@ pub struct LinkArgs {
     #[arg(long, env = "CAIRN_ROBOT_TOKEN", hide_env_values = true)]
     token: String,
     /// Attempts per request before giving up.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = crate::args::attempts())]
     attempts: u32,
 }
 
@@ -91,14 +91,18 @@ pub struct StatusArgs {
 #[derive(Args)]
 pub struct BenchRobotArgs {
     /// Submissions in all.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::args::count())]
     submissions: usize,
     /// Concurrent clients.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = crate::args::clients())]
     clients: usize,
     /// Scene the plans are for (a one-step plan is made for it).
     #[arg(long, default_value = "scenes/single-box")]
     scene: PathBuf,
+    /// The executor's pace while the plans run (0 = as fast as the twin computes, which
+    /// measures the cell's own throughput; 1 = a real arm's, which measures submissions only).
+    #[arg(long, default_value_t = 0.0, value_parser = crate::args::time_scale)]
+    time_scale: f64,
     #[arg(long)]
     json: bool,
 }
@@ -370,14 +374,18 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
         sha256: known[0].sha256.clone(),
     };
     let state = tempfile::tempdir()?;
-    // The executor runs at a real arm's pace: the benchmark measures the API, and the plans
-    // wait their turn as they would at a cell.
+    // The executor runs the plans while they come in, so submissions compete with execution
+    // for the state folder as at a busy cell.
     let executor = Executor::open(
         state.path(),
         known,
-        Timing::default(),
+        Timing {
+            time_scale: args.time_scale,
+            ..Timing::default()
+        },
         SimulateOptions::default(),
     )?;
+    let worker = executor.start();
     let token = uuid::Uuid::new_v4().to_string();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -442,9 +450,35 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
     reads.sort();
     let read_p50 = percentile_ms(&reads, 0.5);
     let recorded = executor.list().len();
+    // Completions: every plan run to its end, timed from the first submission.
+    let completed = if args.time_scale == 0.0 {
+        let bar = crate::progress::bar(ids.len() as u64, "plans run");
+        loop {
+            let done = executor
+                .list()
+                .iter()
+                .filter(|r| r.status.is_final())
+                .count();
+            bar.set_position(done as u64);
+            if done >= recorded {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        bar.finish_and_clear();
+        Some(started.elapsed())
+    } else {
+        None
+    };
+    let outcomes = executor.list();
+    let succeeded = outcomes
+        .iter()
+        .filter(|r| r.status == cairn_core::robot::executor::PlanStatus::Succeeded)
+        .count();
     let _ = stop_tx.send(());
     runtime.block_on(serving)??;
     executor.shutdown();
+    let _ = worker.join();
     latencies.sort();
     let pct = |p: f64| percentile_ms(&latencies, p);
     let lost = args.submissions.saturating_sub(recorded);
@@ -467,6 +501,11 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
             "p50_ms": read_p50,
         },
         "submit_to_read_p50": pct(0.5) / read_p50.max(1e-9),
+        "time_scale": args.time_scale,
+        "completed": completed.map(|_| outcomes.iter().filter(|r| r.status.is_final()).count()),
+        "succeeded": succeeded,
+        "completion_seconds": completed.map(|t| t.as_secs_f64()),
+        "completions_per_second": completed.map(|t| recorded as f64 / t.as_secs_f64()),
     });
     if args.json {
         println!("{report}");
@@ -492,6 +531,13 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
             read_p50,
             pct(0.5) / read_p50.max(1e-9)
         );
+        if let Some(t) = completed {
+            println!(
+                "execution, same run: {recorded} plans run to their end in {:.2} s from the first submission, {:.0} per second; {succeeded} succeeded",
+                t.as_secs_f64(),
+                recorded as f64 / t.as_secs_f64()
+            );
+        }
     }
     if lost > 0 || duplicated > 0 {
         bail!("{lost} submissions lost, {duplicated} duplicated");

@@ -11,12 +11,11 @@ use cairn_core::perception::bag::{self, BagSelection};
 use cairn_core::perception::cloud::{self, Bounds};
 use cairn_core::perception::cluster::euclidean_clusters;
 use cairn_core::perception::depth::{self, CameraFile, DepthScale};
-use cairn_core::perception::evaluate::{as_imported, evaluation_scene_seed, score_scene};
+use cairn_core::perception::evaluate::{Tally, as_imported, evaluation_scene_seed, score_scene};
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
-use cairn_core::plan::replenish::ArrangementClass;
 use cairn_core::render::{NoiseModel, Packaging};
-use cairn_core::scene::{self, Camera, ObjectId, Shelf};
+use cairn_core::scene::{self, ArrangementClass, Camera, Shelf};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
 use nalgebra::Point3;
@@ -34,13 +33,13 @@ pub struct FrameArgs {
     #[arg(long)]
     intrinsics: Option<PathBuf>,
     /// Millimetres per unit of a 16-bit depth image.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::args::depth_scale)]
     scale: f64,
     /// 8-bit depth: the distance (mm) that 255 stands for.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::millimetres)]
     near: Option<f64>,
     /// 8-bit depth: the distance (mm) that 1 stands for.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::millimetres)]
     far: Option<f64>,
     /// 8-bit depth: 255 is far and 1 near.
     #[arg(long)]
@@ -293,7 +292,7 @@ pub fn import(args: &ImportArgs) -> Result<()> {
 #[derive(Args)]
 pub struct EvalSegmentationArgs {
     /// Generated scenes to score.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = crate::args::count())]
     scenes: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -343,22 +342,7 @@ fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::
     Ok(synth::generate(&opts)?)
 }
 
-/// One scored scene; the lowest-scoring ones are what `--save-worst` and the JSON's `worst`
-/// list give.
-struct ScoredScene {
-    mean_iou: f64,
-    scene: usize,
-    objects: usize,
-    found: usize,
-    flush_pairs: Vec<(ObjectId, ObjectId)>,
-    joined: Vec<Vec<ObjectId>>,
-    split: Vec<ObjectId>,
-}
-
 pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
-    if args.scenes == 0 {
-        bail!("--scenes must be at least 1");
-    }
     let params = params_for(args.method, &args.set)?;
     let bar = progress::bar(args.scenes as u64, "scenes");
     let results: Vec<_> = (0..args.scenes)
@@ -378,61 +362,14 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         })
         .collect();
     bar.finish_and_clear();
-    let mut per_arrangement: BTreeMap<String, (usize, f64, usize)> = BTreeMap::new();
-    let (mut iou_sum, mut right, mut objects) = (0.0, 0, 0);
-    let mut centre = Vec::new();
-    let mut angle = Vec::new();
-    let mut classes: BTreeMap<(&'static str, &'static str), usize> = BTreeMap::new();
-    let mut worst: Vec<ScoredScene> = Vec::new();
-    // Scenes where objects were joined (too few found) or split (too many): which way the
-    // count goes wrong says which parameters to turn.
-    let (mut too_few, mut too_many) = (0usize, 0usize);
-    // Scenes holding goods that stand flush, and how many of those came out right: depth has
-    // no seam between such goods, so they bound what depth alone can count.
-    let (mut flush, mut flush_right) = (0usize, 0usize);
-    // A right count can hide a join cancelled by a split or by a stray piece: scenes where
-    // found objects hold most of two true ones, where true ones hold most of two found ones,
-    // and where every true object came out alone.
-    let (mut joined, mut split, mut apart) = (0usize, 0usize, 0usize);
+    let mut tally = Tally::default();
     for (k, r) in results.into_iter().enumerate() {
-        let (arrangement, s) = r?;
-        let iou = s.masks.mean_iou();
-        iou_sum += iou;
-        right += usize::from(s.masks.count_right());
-        objects += s.masks.matches.len();
-        too_few += usize::from(s.masks.predicted < s.masks.matches.len());
-        too_many += usize::from(s.masks.predicted > s.masks.matches.len());
-        joined += usize::from(!s.masks.joined.is_empty());
-        split += usize::from(!s.masks.split.is_empty());
-        apart += usize::from(s.masks.every_object_apart());
-        if !s.flush_pairs.is_empty() {
-            flush += 1;
-            flush_right += usize::from(s.masks.count_right());
-        }
-        let e = per_arrangement.entry(arrangement).or_default();
-        e.0 += 1;
-        e.1 += iou;
-        e.2 += usize::from(s.masks.count_right());
-        worst.push(ScoredScene {
-            mean_iou: iou,
-            scene: k,
-            objects: s.masks.matches.len(),
-            found: s.masks.predicted,
-            flush_pairs: s.flush_pairs.clone(),
-            joined: s.masks.joined.clone(),
-            split: s.masks.split.clone(),
-        });
-        for b in &s.boxes {
-            centre.push(b.centre_error * 1000.0);
-            angle.push(b.angle_error.to_degrees());
-            *classes
-                .entry((b.true_class.name(), b.found_class.name()))
-                .or_default() += 1;
-        }
+        let (arrangement, score) = r?;
+        tally.add(k, &arrangement, &score);
     }
-    worst.sort_by(|a, b| a.mean_iou.total_cmp(&b.mean_iou));
+    let worst = tally.worst(args.worst);
     if let Some(dir) = &args.save_worst {
-        for k in worst.iter().take(args.worst).map(|w| w.scene) {
+        for k in worst.iter().map(|w| w.scene) {
             let scene = evaluation_scene(args.seed, k, args.packaging)?;
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
@@ -454,51 +391,41 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
                 .with_context(|| format!("cannot write {}", found_dir.display()))?;
         }
     }
-    let n = args.scenes as f64;
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        if v.is_empty() { 0.0 } else { v[v.len() / 2] }
-    };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let class_total: usize = classes.values().sum();
-    let class_right: usize = classes
-        .iter()
-        .filter(|((t, f), _)| t == f)
-        .map(|(_, n)| n)
-        .sum();
     let all_classes = [
         ArrangementClass::Stacked,
         ArrangementClass::Shelved,
         ArrangementClass::DisorganizedLeft,
         ArrangementClass::DisorganizedRight,
     ];
+    let (centre_mean, centre_median) = tally.centre_error_mm();
+    let (angle_mean, angle_median) = tally.angle_error_deg();
     let doc = json!({
-        "scenes": args.scenes,
-        "objects": objects,
+        "scenes": tally.scenes,
+        "objects": tally.objects,
         "method": params.method.name(),
         "packaging": args.packaging.name(),
-        "mean_iou": iou_sum / n,
-        "count_accuracy": right as f64 / n,
-        "scenes_too_few": too_few,
-        "scenes_too_many": too_many,
-        "scenes_joined": joined,
-        "scenes_split": split,
-        "every_object_apart": apart as f64 / n,
-        "scenes_with_flush_goods": flush,
-        "flush_scenes_right": flush_right,
-        "count_accuracy_without_flush": (right - flush_right) as f64 / (args.scenes - flush).max(1) as f64,
-        "by_arrangement": per_arrangement.iter().map(|(a, (k, iou, r))| json!({
-            "arrangement": a, "scenes": k, "mean_iou": iou / *k as f64,
-            "count_accuracy": *r as f64 / *k as f64,
+        "mean_iou": tally.mean_iou(),
+        "count_accuracy": tally.count_accuracy(),
+        "scenes_too_few": tally.too_few,
+        "scenes_too_many": tally.too_many,
+        "scenes_joined": tally.joined,
+        "scenes_split": tally.split,
+        "every_object_apart": tally.every_object_apart(),
+        "scenes_with_flush_goods": tally.flush,
+        "flush_scenes_right": tally.flush_right,
+        "count_accuracy_without_flush": tally.count_accuracy_without_flush(),
+        "by_arrangement": tally.by_arrangement.iter().map(|(a, t)| json!({
+            "arrangement": a, "scenes": t.scenes, "mean_iou": t.iou_sum / t.scenes as f64,
+            "count_accuracy": t.right as f64 / t.scenes as f64,
         })).collect::<Vec<_>>(),
-        "box_centre_error_mm": {"mean": mean(&centre), "median": median(&mut centre.clone())},
-        "box_angle_error_deg": {"mean": mean(&angle), "median": median(&mut angle.clone())},
-        "arrangement_accuracy": class_right as f64 / class_total.max(1) as f64,
+        "box_centre_error_mm": {"mean": centre_mean, "median": centre_median},
+        "box_angle_error_deg": {"mean": angle_mean, "median": angle_median},
+        "arrangement_accuracy": tally.arrangement_accuracy(),
         "arrangement_confusion": all_classes.iter().map(|t| json!({
             "true": t.name(),
-            "found": all_classes.iter().map(|f| (f.name(), classes.get(&(t.name(), f.name())).copied().unwrap_or(0))).collect::<BTreeMap<_, _>>(),
+            "found": all_classes.iter().map(|f| (f.name(), tally.classes.get(&(*t, *f)).copied().unwrap_or(0))).collect::<BTreeMap<_, _>>(),
         })).collect::<Vec<_>>(),
-        "worst": worst.iter().take(args.worst).map(|w| json!({
+        "worst": worst.iter().map(|w| json!({
             "scene": w.scene, "mean_iou": w.mean_iou, "objects": w.objects, "found": w.found,
             "flush_pairs": w.flush_pairs, "joined": w.joined, "split": w.split,
         })).collect::<Vec<_>>(),
@@ -512,18 +439,18 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
              error median {:.1} deg; arrangement classes right for {:.1} % of objects; {} \
              scenes hold goods standing flush \
              ({} of them counted right), {:.1} % right among the others",
-            args.scenes,
-            objects,
+            tally.scenes,
+            tally.objects,
             params.method.name(),
-            iou_sum / n,
-            100.0 * right as f64 / n,
-            100.0 * apart as f64 / n,
-            median(&mut centre),
-            median(&mut angle),
-            100.0 * class_right as f64 / class_total.max(1) as f64,
-            flush,
-            flush_right,
-            100.0 * (right - flush_right) as f64 / (args.scenes - flush).max(1) as f64
+            tally.mean_iou(),
+            100.0 * tally.count_accuracy(),
+            100.0 * tally.every_object_apart(),
+            centre_median,
+            angle_median,
+            100.0 * tally.arrangement_accuracy(),
+            tally.flush,
+            tally.flush_right,
+            100.0 * tally.count_accuracy_without_flush(),
         );
     }
     Ok(())
@@ -535,7 +462,7 @@ pub struct BenchImportArgs {
     #[arg(long)]
     input: Option<PathBuf>,
     /// Repetitions of each measurement; the median is reported.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = crate::args::count())]
     runs: usize,
     /// Write the pass-through cloud (N x 3 float32, metres) as .npy here, for peers such as
     /// Open3D to run on the same points.

@@ -2,6 +2,7 @@
 //! rely on its command names and JSON fields, so they change only by addition; this binary is the
 //! only place that turns core errors into exit codes and one-line messages.
 
+mod args;
 mod dispatch;
 mod import;
 mod inspect;
@@ -190,5 +191,169 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Status(args) => dispatch::status(&args),
         Command::Abort(args) => dispatch::abort(&args),
         Command::Bench(BenchCommand::Robot(args)) => dispatch::bench_robot(&args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every option of every command, fed the values a careless script or a fuzzer would give:
+    //! parsing refuses them with a message that names the option, or takes a value the command
+    //! can work with. Never a panic.
+
+    use std::any::TypeId;
+
+    use clap::{Arg, CommandFactory, Parser};
+    use proptest::prelude::*;
+
+    use super::Cli;
+
+    /// Integer options where any whole number is meaningful: seeds, and indices that the
+    /// command checks against the file it reads.
+    const ANY_WHOLE_NUMBER: &[&str] = &["seed", "noise", "frame", "time", "worst"];
+
+    /// Each leaf command's path from the root (`["bench", "robot"]`) and its clap definition.
+    fn leaves() -> Vec<(Vec<String>, clap::Command)> {
+        fn walk(path: Vec<String>, cmd: &clap::Command, out: &mut Vec<(Vec<String>, clap::Command)>) {
+            if cmd.has_subcommands() {
+                // clap's own `help` command answers with text, not a parse.
+                for sub in cmd.get_subcommands().filter(|s| s.get_name() != "help") {
+                    let mut p = path.clone();
+                    p.push(sub.get_name().to_owned());
+                    walk(p, sub, out);
+                }
+            } else {
+                out.push((path, cmd.clone()));
+            }
+        }
+        let mut root = Cli::command();
+        root.build();
+        let mut out = Vec::new();
+        walk(Vec::new(), &root, &mut out);
+        out
+    }
+
+    fn takes_value(arg: &Arg) -> bool {
+        arg.get_num_args().is_some_and(|n| n.takes_values())
+            && !matches!(arg.get_id().as_str(), "help" | "version")
+    }
+
+    /// Whether `arg` alone takes `value`.
+    fn accepts(arg: &Arg, value: &str) -> bool {
+        let alone = clap::Command::new("alone")
+            .no_binary_name(true)
+            .arg(arg.clone().required(true));
+        let argv = match arg.get_long() {
+            Some(long) => vec![format!("--{long}"), value.to_owned()],
+            None => vec![value.to_owned()],
+        };
+        alone.try_get_matches_from(argv).is_ok()
+    }
+
+    /// The command's path and a valid value for each required argument but `except`.
+    fn base_argv(path: &[String], cmd: &clap::Command, except: &Arg) -> Vec<String> {
+        let mut argv = vec!["cairn".to_owned()];
+        argv.extend(path.iter().cloned());
+        for arg in cmd.get_arguments().filter(|a| a.is_required_set() && a.get_id() != except.get_id()) {
+            let mut candidates = vec!["x".to_owned(), "1".to_owned(), "60x120".to_owned(), "0/1".to_owned()];
+            candidates.extend(arg.get_possible_values().first().map(|v| v.get_name().to_owned()));
+            let value = candidates
+                .into_iter()
+                .find(|v| accepts(arg, v))
+                .unwrap_or_else(|| panic!("no sample value for {path:?} {}", arg.get_id()));
+            if let Some(long) = arg.get_long() {
+                argv.push(format!("--{long}"));
+            }
+            argv.push(value);
+        }
+        argv
+    }
+
+    fn parse_with(path: &[String], cmd: &clap::Command, arg: &Arg, value: &str) -> Result<(), String> {
+        let mut argv = base_argv(path, cmd, arg);
+        if let Some(long) = arg.get_long() {
+            argv.push(format!("--{long}={value}"));
+        } else {
+            argv.push(value.to_owned());
+        }
+        Cli::try_parse_from(&argv).map(|_| ()).map_err(|e| e.to_string())
+    }
+
+    fn is_float(arg: &Arg) -> bool {
+        let id = arg.get_value_parser().type_id();
+        id == TypeId::of::<f64>() || id == TypeId::of::<f32>() || id == TypeId::of::<(f64, f64)>()
+    }
+
+    fn is_integer(arg: &Arg) -> bool {
+        let id = arg.get_value_parser().type_id();
+        [TypeId::of::<usize>(), TypeId::of::<u32>(), TypeId::of::<u64>()]
+            .iter()
+            .any(|t| id == *t)
+    }
+
+    #[test]
+    fn every_command_parses_with_its_required_arguments_alone() {
+        for (path, cmd) in leaves() {
+            let none = Arg::new("no such argument");
+            let argv = base_argv(&path, &cmd, &none);
+            if let Err(e) = Cli::try_parse_from(&argv) {
+                panic!("{argv:?}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn numeric_options_refuse_nan_infinity_and_out_of_range_values_by_name() {
+        let mut checked = 0;
+        for (path, cmd) in leaves() {
+            for arg in cmd.get_arguments().filter(|a| takes_value(a)) {
+                let name = arg.get_long().map(|l| format!("--{l}")).unwrap_or_default();
+                let mut hostile = vec!["NaN", "inf", "-inf", "-1", "", "1e400", "18446744073709551616"];
+                if is_float(arg) {
+                    hostile.extend(["1e308", "-1e308", "nanxnan", "1e308x1e308", "-5x10", "0x0"]);
+                } else if is_integer(arg) {
+                    if !ANY_WHOLE_NUMBER.contains(&arg.get_id().as_str()) {
+                        hostile.push("18446744073709551615");
+                    }
+                } else {
+                    continue;
+                }
+                for value in hostile {
+                    match parse_with(&path, &cmd, arg, value) {
+                        Ok(()) => panic!("{path:?} {name}={value:?} was accepted"),
+                        Err(e) => assert!(e.contains(&name), "{path:?} {name}={value:?}: {e}"),
+                    }
+                }
+                checked += 1;
+            }
+        }
+        // Every numeric option of the contract is here: a refactor that drops their parsers
+        // would not pass unnoticed by checking none.
+        assert!(checked >= 40, "only {checked} numeric options found");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Random text, numbers and bytes into every option: an answer, never a panic, and an
+        /// accepted number is finite.
+        #[test]
+        fn any_value_for_any_option_is_answered_without_a_panic(
+            text in prop_oneof![
+                any::<f64>().prop_map(|v| v.to_string()),
+                any::<i64>().prop_map(|v| v.to_string()),
+                any::<u64>().prop_map(|v| v.to_string()),
+                "\\PC{0,12}",
+                "[0-9x.eE+-]{0,10}",
+            ],
+        ) {
+            for (path, cmd) in leaves() {
+                for arg in cmd.get_arguments().filter(|a| takes_value(a)) {
+                    let parsed = parse_with(&path, &cmd, arg, &text);
+                    if parsed.is_ok() && is_float(arg) {
+                        let finite = text.split(['x', 'X']).all(|p| p.trim().parse::<f64>().is_ok_and(f64::is_finite));
+                        prop_assert!(finite, "{:?} {} took {:?}", path, arg.get_id(), text);
+                    }
+                }
+            }
+        }
     }
 }

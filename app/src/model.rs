@@ -29,12 +29,12 @@ pub struct DatasetArgs {
     #[arg(long)]
     out: PathBuf,
     /// Samples in the whole dataset, over all shards and splits.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::count())]
     count: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Side of the square images, pixels.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, value_parser = crate::args::image_side())]
     size: u32,
     /// Write only part I of N (counted from 0), so that N processes make one dataset.
     #[arg(long, value_name = "I/N", default_value = "0/1")]
@@ -102,7 +102,7 @@ pub struct EvalModelArgs {
     #[arg(long)]
     model: Option<PathBuf>,
     /// Score only the first N samples of the split.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::count())]
     limit: Option<usize>,
     /// Also write each sample's raw network output (before the per-object step) here, as a
     /// float32 .npy of the model's size.
@@ -230,27 +230,27 @@ pub fn eval_model(args: &EvalModelArgs) -> Result<()> {
 #[derive(Args)]
 pub struct EvalLabelsArgs {
     /// Samples in the dataset whose scenes are measured (as `cairn dataset --count`).
-    #[arg(long, default_value_t = 25000)]
+    #[arg(long, default_value_t = 25000, value_parser = crate::args::count())]
     count: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Side of the square images the labels are scored at, pixels (the model's input size).
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = 128, value_parser = crate::args::image_side())]
     size: u32,
     /// Which split's scenes to measure: train, val or test.
     #[arg(long, default_value = "test")]
     split: Split,
     /// Measure only the first N scenes of the split.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::count())]
     limit: Option<usize>,
     /// Perturbed runs of the twin per scene (odd).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = crate::args::odd_count)]
     runs: usize,
     /// Largest shift of a box's centre along each axis, millimetres.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::args::millimetres_or_zero)]
     shift: f64,
     /// Largest turn of a box about a random axis, degrees.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = crate::args::degrees)]
     turn: f64,
     #[arg(long)]
     json: bool,
@@ -399,7 +399,7 @@ pub struct BenchPredictArgs {
     #[arg(long)]
     model: Option<PathBuf>,
     /// Timed repetitions; the median is reported.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = crate::args::count())]
     runs: usize,
     /// Also write the model's two parts, as Cairn cuts it, to DIR/scene.onnx and
     /// DIR/target.onnx, for a second runtime to run the same work.

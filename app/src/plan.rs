@@ -61,10 +61,10 @@ pub struct PlanArgs {
     #[arg(long, value_parser = parse_size)]
     size: Option<(f64, f64)>,
     /// The new object's depth into the shelf, mm (with --task replenish).
-    #[arg(long, default_value_t = 80.0)]
+    #[arg(long, default_value_t = 80.0, value_parser = crate::args::millimetres)]
     depth: f64,
     /// The gripper fingers' thickness g, mm (with --task replenish).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::args::millimetres_or_zero)]
     margin: f64,
     /// Replenish without consulting collapse prediction: move whatever is in the way unchecked
     /// (paper 001's comparison).
@@ -276,7 +276,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
 #[derive(Args)]
 pub struct BenchPlannersArgs {
     /// Number of generated scenes.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = crate::args::count())]
     scenes: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -310,9 +310,6 @@ const PAPER_FIGURES: [(&str, &str); 4] = [
 
 pub fn bench_planners(args: &BenchPlannersArgs) -> Result<()> {
     use cairn_core::plan::benchmark::{BenchOptions, run};
-    if args.scenes == 0 {
-        bail!("--scenes must be at least 1");
-    }
     let predictor = args.predictor.build()?;
     let opts = BenchOptions {
         scenes: args.scenes,
@@ -414,7 +411,7 @@ pub struct CandidatesArgs {
     #[arg(long, value_parser = parse_size)]
     size: (f64, f64),
     /// The gripper fingers' thickness g, mm.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::args::millimetres_or_zero)]
     margin: f64,
     /// Print one JSON document instead of a table.
     #[arg(long)]
@@ -422,15 +419,13 @@ pub struct CandidatesArgs {
 }
 
 pub fn parse_size(text: &str) -> Result<(f64, f64), String> {
-    let parsed = text
+    let (w, h) = text
         .split_once(['x', 'X'])
-        .and_then(|(w, h)| Some((w.trim().parse::<f64>().ok()?, h.trim().parse::<f64>().ok()?)));
-    match parsed {
-        Some((w, h)) if w.is_finite() && h.is_finite() && w > 0.0 && h > 0.0 => Ok((w, h)),
-        _ => Err(format!(
-            "expected WxH in millimetres, such as 60x120, got '{text}'"
-        )),
-    }
+        .ok_or_else(|| format!("expected WxH in millimetres, such as 60x120, got '{text}'"))?;
+    let side = |part: &str, name: &str| {
+        crate::args::millimetres(part).map_err(|e| format!("{name} of '{text}': {e}"))
+    };
+    Ok((side(w, "width")?, side(h, "height")?))
 }
 
 pub fn candidates(args: &CandidatesArgs) -> Result<()> {

@@ -444,7 +444,7 @@ fn log_scene(rec: &RecordingStream, input: &Input, opts: &Options) -> Result<usi
         }
         let pads = (step.action == Action::Extract)
             .then(|| {
-                let state = cairn_core::synth::build::render_state(scene, &before);
+                let state = cairn_core::render::render_state(scene, &before);
                 step.grasp.and_then(|kind| {
                     grasp::candidates(&state, step.object, &gripper)
                         .into_iter()

@@ -34,7 +34,7 @@ pub struct RecordArgs {
     #[arg(long, default_value = "40x120", value_parser = crate::plan::parse_size)]
     size: (f64, f64),
     /// The finger margin g for the candidates, mm.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::args::millimetres_or_zero)]
     margin: f64,
 }
 

@@ -15,10 +15,10 @@ use crate::progress::spinner;
 #[derive(Args)]
 pub struct ImageArgs {
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640)]
+    #[arg(long, default_value_t = 640, value_parser = crate::args::image_side())]
     width: u32,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 480)]
+    #[arg(long, default_value_t = 480, value_parser = crate::args::image_side())]
     height: u32,
     /// Add depth-sensor noise (Gaussian, growing with distance, and drop-outs at edges), seeded.
     #[arg(long, value_name = "SEED")]
@@ -58,7 +58,7 @@ pub struct GenerateArgs {
     #[arg(long)]
     arrangement: Arrangement,
     /// Number of objects (the papers use 5 to 10).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::count())]
     objects: usize,
     #[arg(long)]
     seed: u64,

@@ -50,20 +50,20 @@ pub enum RuleName {
 #[derive(Args, Debug, Clone)]
 pub struct ConfigArgs {
     /// Heatmap value from which a pixel counts as collapsing.
-    #[arg(long, default_value_t = SupportConfig::default().collapse_threshold)]
+    #[arg(long, default_value_t = SupportConfig::default().collapse_threshold, value_parser = crate::args::fraction_f32)]
     collapse_threshold: f32,
     /// How an object's overlap with the collapse area is measured.
     #[arg(long, value_enum, default_value_t = default_rule())]
     rule: RuleName,
     /// Overlap above which an object is a candidate (default: the rule's own).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::fraction)]
     candidate_threshold: Option<f64>,
     /// Growth of each 2D box for the adjacency test, as a share of the image width.
-    #[arg(long, default_value_t = SupportConfig::default().box_margin)]
+    #[arg(long, default_value_t = SupportConfig::default().box_margin, value_parser = crate::args::fraction)]
     box_margin: f64,
     /// Also require depth continuity (within this many mm) across the objects' border for
     /// pseudo-direct contact, instead of box overlap alone.
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", value_parser = crate::args::millimetres_or_zero_f32)]
     depth_gap: Option<f32>,
 }
 

@@ -12,9 +12,21 @@
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d::query;
+use serde::{Deserialize, Serialize};
 
-use crate::plan::GraspKind;
 use crate::scene::{ObjectId, OrientedBox, Scene, Shelf};
+
+/// How the gripper takes the object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GraspKind {
+    /// Fingers on the side faces, approaching from the front.
+    Front,
+    /// From above.
+    Top,
+    /// Fingers on the front and back faces, approaching from the side.
+    Side,
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gripper {

@@ -17,3 +17,7 @@ pub mod support;
 pub mod synth;
 #[cfg(test)]
 mod testing;
+#[cfg(test)]
+mod untrusted_input;
+#[cfg(test)]
+mod layers;

@@ -10,7 +10,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, RgbImage, Shelf};
+use std::collections::BTreeMap;
+
+use crate::scene::{
+    Camera, DepthImage, LabelImage, Object, ObjectId, OrientedBox, PixelBox, RgbImage, Scene, Shelf,
+    mask_boxes,
+};
 
 /// Barycentric tolerance for pixels on a triangle's edge.
 const EDGE_SLACK: f64 = 1e-9;
@@ -604,6 +609,45 @@ pub fn raycast(
         }
     }
     (depth, masks)
+}
+
+/// The scene as the camera would see it with its objects at `boxes`: same camera, shelf, labels
+/// and metadata, new depth, masks and colour, no ground truth (it belonged to the old state).
+/// Objects missing from `boxes` are gone; an object hidden from view keeps an empty 2D box.
+pub fn render_state(template: &Scene, boxes: &[(ObjectId, OrientedBox)]) -> Scene {
+    let view = render(&template.camera, &template.shelf, boxes);
+    let bboxes = mask_boxes(&view.masks);
+    let placed: BTreeMap<ObjectId, OrientedBox> = boxes.iter().copied().collect();
+    let objects = template
+        .objects
+        .iter()
+        .filter_map(|o| {
+            placed.get(&o.id).map(|b| Object {
+                id: o.id,
+                label: o.label.clone(),
+                bbox: bboxes
+                    .get(&o.id)
+                    .copied()
+                    .unwrap_or(PixelBox {
+                        x: 0,
+                        y: 0,
+                        width: 0,
+                        height: 0,
+                    }),
+                box3d: Some(*b),
+            })
+        })
+        .collect();
+    Scene {
+        camera: template.camera,
+        shelf: template.shelf,
+        depth: view.depth,
+        masks: view.masks,
+        rgb: Some(view.rgb),
+        objects,
+        support: Vec::new(),
+        metadata: template.metadata.clone(),
+    }
 }
 
 #[cfg(test)]

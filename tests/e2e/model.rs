@@ -28,6 +28,10 @@ fn dataset(dir: &Path, extra: &[&str]) -> Value {
     json(&cairn_ok(&args))
 }
 
+/// The least IoU and precision of the collapsing pixels the bundled model may score on the
+/// test's dataset (it scores 0.79 and 0.83); a network that paints nothing scores 0.
+const IOU_FLOOR: f64 = 0.5;
+
 #[test]
 fn a_dataset_made_in_shards_is_the_dataset_made_at_once_and_scores() {
     let tmp = tempfile::tempdir().unwrap();
@@ -75,9 +79,11 @@ fn a_dataset_made_in_shards_is_the_dataset_made_at_once_and_scores() {
         let v = eval[key].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&v), "{key} = {v}");
     }
-    // A pull in a generated scene rarely moves most of the image: accuracy is high for any
-    // model that learned anything.
+    // Pixel accuracy alone would pass a network that never predicts collapse (a pull rarely
+    // moves most of the image); IoU and precision of the collapsing pixels would not.
     assert!(eval["pixel_accuracy"].as_f64().unwrap() > 0.9, "{eval}");
+    assert!(eval["iou"].as_f64().unwrap() > IOU_FLOOR, "{eval}");
+    assert!(eval["precision"].as_f64().unwrap() > IOU_FLOOR, "{eval}");
 }
 
 #[test]
@@ -134,15 +140,40 @@ fn the_learned_predictor_infers_support_on_the_sample_scenes() {
 }
 
 #[test]
-fn bench_predict_reports_the_contract_fields() {
-    let v = json(&cairn_ok(&["bench", "predict", "--runs", "2", "--json"]));
-    assert_eq!(v["objects"], 10);
-    let per_map = v["ms_per_map"].as_f64().unwrap();
-    let per_scene = v["ms_per_scene"].as_f64().unwrap();
-    assert!(
-        per_map > 0.0 && (per_scene - per_map * 10.0).abs() < 1e-6,
-        "{v}"
-    );
+fn bench_predict_times_the_scene_and_model_it_is_given() {
+    let column = root().join("scenes/column-of-three");
+    let v = json(&cairn_ok(&[
+        "bench",
+        "predict",
+        "--scene",
+        column.to_str().unwrap(),
+        "--runs",
+        "3",
+        "--json",
+    ]));
+    assert_eq!(v["objects"], 3, "{v}");
+    assert_eq!(v["runs"], 3, "{v}");
+    // The shipped model's input side, which its card states.
+    assert_eq!(v["input"], 128, "{v}");
+    for key in [
+        "ms_per_map",
+        "ms_per_scene",
+        "ms_single_map",
+        "ms_network",
+        "ms_network_scene_part",
+        "ms_network_target_part",
+    ] {
+        assert!(v[key].as_f64().is_some_and(|ms| ms > 0.0), "{key}: {v}");
+    }
+    // Without --scene, the generated ten-object scene of the contract.
+    let v = json(&cairn_ok(&["bench", "predict", "--runs", "1", "--json"]));
+    assert_eq!(v["objects"], 10, "{v}");
+
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("broken.onnx");
+    std::fs::write(&bad, b"not a network").unwrap();
+    let msg = cairn_err(&["bench", "predict", "--model", bad.to_str().unwrap()]);
+    assert!(msg.contains("broken"), "{msg}");
 }
 
 #[test]

@@ -32,12 +32,16 @@ impl RobotSim {
     }
 
     fn start_on(listen: &str, state: &Path, time_scale: f64) -> RobotSim {
+        Self::start_with(listen, state, time_scale, &root().join("scenes"))
+    }
+
+    fn start_with(listen: &str, state: &Path, time_scale: f64, scenes: &Path) -> RobotSim {
         let mut child = Command::new(env!("CARGO_BIN_EXE_cairn"))
             .args(["robot-sim", "--listen", listen, "--token", TOKEN])
             .arg("--state")
             .arg(state)
             .arg("--scenes")
-            .arg(root().join("scenes"))
+            .arg(scenes)
             .args(["--time-scale", &time_scale.to_string()])
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -499,4 +503,102 @@ fn a_thousand_submissions_from_eight_clients_are_all_recorded_once() {
     assert_eq!(report["distinct_ids"], 1000, "{report}");
     assert_eq!(report["lost"], 0);
     assert_eq!(report["duplicated"], 0);
+}
+
+/// Reads every record in a state folder; a torn or half-written record fails the parse.
+fn records(state: &Path) -> Vec<cairn_core::robot::executor::PlanRecord> {
+    let mut all = Vec::new();
+    for entry in std::fs::read_dir(state.join("plans")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            let text = std::fs::read(&path).unwrap();
+            all.push(
+                serde_json::from_slice(&text)
+                    .unwrap_or_else(|e| panic!("{}: torn record: {e}", path.display())),
+            );
+        }
+    }
+    all
+}
+
+#[test]
+fn a_hundred_kills_at_random_points_lose_and_repeat_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let state = tmp.path().join("state");
+    let plan = make_plan(tmp.path(), "column-of-three", &["--task", "clear"]);
+    let body = envelope(tmp.path(), "column-of-three", &plan).to_string();
+    // Every answered submission, by key: what the cell promised to keep.
+    let mut answered: std::collections::BTreeMap<String, String> = Default::default();
+    // Steps done per plan at the last look: a restart may never add to a finished plan's.
+    let mut finished: std::collections::BTreeMap<String, usize> = Default::default();
+    let column = root().join("scenes").join("column-of-three");
+    let mut random = 0x2545_f491_4f6c_dd1d_u64;
+    for run in 0..100 {
+        random ^= random << 13;
+        random ^= random >> 7;
+        random ^= random << 17;
+        let mut sim = RobotSim::start_with("127.0.0.1:0", &state, 0.0, &column);
+        // SIGKILL after 0 to 120 ms of submissions and execution, from another thread than the
+        // submitter's: mid-write in some runs, between writes in others, before the first
+        // submission in a few. A submission the kill cut off was never answered.
+        let url = sim.url.clone();
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let made: Vec<(String, String)> = std::thread::scope(|s| {
+            let submitter = s.spawn(|| {
+                let mut made = Vec::new();
+                let agent = agent();
+                for i in 0.. {
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        break;
+                    }
+                    let key = format!("run{run}-{i}");
+                    let sent = agent
+                        .post(format!("{url}/v1/plans"))
+                        .header("Authorization", format!("Bearer {TOKEN}"))
+                        .header("Idempotency-Key", &key)
+                        .content_type("application/json")
+                        .send(&body);
+                    let Ok(mut res) = sent else { break };
+                    let code = res.status().as_u16();
+                    let Ok(text) = res.body_mut().read_to_string() else { break };
+                    assert!(code == 201 || code == 200, "{code} {text}");
+                    let answer: Value = serde_json::from_str(&text).unwrap();
+                    made.push((key, answer["id"].as_str().unwrap().to_string()));
+                }
+                made
+            });
+            std::thread::sleep(Duration::from_millis(random % 120));
+            sim.kill();
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            submitter.join().unwrap()
+        });
+        answered.extend(made);
+
+        let on_disk = records(&state);
+        let mut keys = std::collections::BTreeSet::new();
+        for r in &on_disk {
+            assert!(keys.insert(r.idempotency_key.clone()), "key {} twice", r.idempotency_key);
+            let indices: Vec<usize> = r.progress.iter().map(|p| p.index).collect();
+            assert_eq!(indices, (0..r.steps_done).collect::<Vec<_>>(), "{}: a step repeated", r.id);
+            if let Some(&before) = finished.get(&r.id) {
+                assert_eq!(r.steps_done, before, "{}: a finished plan ran again", r.id);
+            }
+            if r.status.is_final() {
+                finished.insert(r.id.clone(), r.steps_done);
+            }
+        }
+        for (key, id) in &answered {
+            assert!(
+                on_disk.iter().any(|r| &r.idempotency_key == key && &r.id == id),
+                "run {run}: the answered plan {id} ({key}) is lost"
+            );
+        }
+    }
+    assert!(answered.len() >= 100, "only {} submissions were made", answered.len());
+    // The last restart recovers the folder, and a retry maps to the plan it made.
+    let sim = RobotSim::start_with("127.0.0.1:0", &state, 0.0, &column);
+    for (key, id) in answered.iter().step_by(25) {
+        let (code, again) = post(&sim.url, Some(TOKEN), Some(key), &body);
+        assert_eq!((code, again["id"].as_str().unwrap()), (200, id.as_str()));
+    }
 }

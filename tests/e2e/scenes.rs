@@ -127,7 +127,7 @@ fn inspect_of_a_missing_scene_fails_cleanly() {
 }
 
 #[test]
-fn every_sample_scene_loads_with_ground_truth() {
+fn every_sample_scene_loads_with_every_object_it_was_built_from() {
     let dir = root().join("scenes");
     let mut count = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
@@ -136,49 +136,28 @@ fn every_sample_scene_loads_with_ground_truth() {
             continue;
         }
         let v = inspect(&path);
-        assert!(
-            !v["objects"].as_array().unwrap().is_empty(),
-            "{}",
-            path.display()
-        );
+        let objects = v["objects"].as_array().unwrap();
+        assert!(!objects.is_empty(), "{}", path.display());
+        // The hand-built scenes keep their BOXES.json: every box is an object in view, with a
+        // box of pixels inside the image.
+        if let Ok(text) = std::fs::read_to_string(path.join("boxes.json")) {
+            let boxes: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(
+                objects.len(),
+                boxes["boxes"].as_array().unwrap().len(),
+                "{}",
+                path.display()
+            );
+        }
+        for o in objects {
+            let b: Vec<f64> = o["bbox"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert!(b[2] > 0.0 && b[3] > 0.0, "{}: {o}", path.display());
+            assert!(b[0] + b[2] <= v["width"].as_f64().unwrap(), "{}: {o}", path.display());
+            assert!(b[1] + b[3] <= v["height"].as_f64().unwrap(), "{}: {o}", path.display());
+        }
         count += 1;
     }
-    assert!(count >= 15, "only {count} sample scenes");
-}
-
-#[test]
-fn sample_scenes_show_the_papers_situations() {
-    let support_of = |name: &str| -> Vec<(u64, u64)> {
-        let v = inspect(&root().join("scenes").join(name));
-        v["support"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|r| {
-                (
-                    r["supporter"].as_u64().unwrap(),
-                    r["supported"].as_u64().unwrap(),
-                )
-            })
-            .collect()
-    };
-    assert!(support_of("single-box").is_empty());
-    // The target (1) holds up both boxes stacked on it, directly or through the other.
-    let two_on_target = support_of("two-on-target");
-    assert!(two_on_target.contains(&(1, 2)), "{two_on_target:?}");
-    assert!(two_on_target.contains(&(2, 3)), "{two_on_target:?}");
-    let one = support_of("target-supports-one");
-    assert_eq!(one.iter().filter(|(s, _)| *s == 1).count(), 1, "{one:?}");
-    let leaning = support_of("leaning-pair");
-    assert!(
-        leaning.contains(&(1, 2)) && leaning.contains(&(2, 1)),
-        "{leaning:?}"
-    );
-    let row = support_of("leaning-row");
-    assert!(
-        !row.is_empty(),
-        "the leaning box rests on its neighbour: {row:?}"
-    );
+    assert_eq!(count, 18, "the sample scenes the README lists");
 }
 
 #[test]

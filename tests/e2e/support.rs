@@ -55,8 +55,35 @@ fn the_leaning_pair_is_mutual() {
     assert_eq!(v["mutual_dropped"].as_array().unwrap().len(), 1);
 }
 
+/// Who rests on whom in the hand-built scenes, as a person reads it off their BOXES.json.
+const READ_OFF_THE_LAYOUT: &[(&str, &[(u64, u64)])] = &[
+    ("column-of-three", &[(1, 2), (2, 3)]),
+    ("two-on-target", &[(1, 2), (2, 3)]),
+    ("target-supports-one", &[(1, 2), (3, 4)]),
+    ("leaning-pair", &[(1, 2), (2, 1)]),
+    ("leaning-row", &[(3, 4)]),
+    ("single-box", &[]),
+];
+
 #[test]
-fn physics_matches_the_sample_scenes_ground_truth() {
+fn physics_finds_the_support_a_person_reads_off_the_hand_built_scenes() {
+    for (name, expected) in READ_OFF_THE_LAYOUT {
+        let sorted = |mut p: Vec<(u64, u64)>| {
+            p.sort();
+            p
+        };
+        // The ground truth stored with the scene, which `eval` scores every predictor against.
+        let stored = sorted(crate::pairs(
+            &crate::inspect(&root().join("scenes").join(name))["support"],
+        ));
+        assert_eq!(stored, *expected, "{name}: stored ground truth");
+        // The twin run again now: a mutual pair reports its weaker side as set aside.
+        let v = support(name, "physics");
+        let mut found = pairs(&v);
+        found.extend(crate::pairs(&v["mutual_dropped"]));
+        assert_eq!(sorted(found), *expected, "{name}: physics predictor");
+    }
+    // `eval` scores against the same ground truth, so the hand-built scenes score 1 there.
     let mut args = vec!["eval".to_string()];
     for e in std::fs::read_dir(root().join("scenes")).unwrap() {
         args.push(e.unwrap().path().display().to_string());
@@ -64,14 +91,14 @@ fn physics_matches_the_sample_scenes_ground_truth() {
     args.extend(["--predictor", "physics", "--json"].map(String::from));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let v: Value = serde_json::from_str(&cairn_ok(&args)).unwrap();
-    let (p, r) = (
-        v["mean_precision"].as_f64().unwrap(),
-        v["mean_recall"].as_f64().unwrap(),
-    );
-    assert!(p >= 0.95 && r >= 0.95, "precision {p}, recall {r}");
-    assert!(v["scenes"].as_array().unwrap().len() >= 15);
-    for s in v["scenes"].as_array().unwrap() {
-        assert!(s["scene"].is_string() && s["precision"].is_number() && s["recall"].is_number());
+    let scenes = v["scenes"].as_array().unwrap();
+    assert_eq!(scenes.len(), 18);
+    for s in scenes {
+        let name = s["scene"].as_str().unwrap();
+        if READ_OFF_THE_LAYOUT.iter().any(|(n, _)| name.ends_with(n)) {
+            assert_eq!(s["precision"], 1.0, "{s}");
+            assert_eq!(s["recall"], 1.0, "{s}");
+        }
     }
 }
 

@@ -338,6 +338,200 @@ fn the_learned_predictor_loads_off_the_ui_thread_and_paints_heatmaps() {
     assert_eq!(analysis.predictions.len(), state.scene.objects.len());
 }
 
+fn scene_dir(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name)
+}
+
+fn scene_name(h: &Harness<'_, Workbench>) -> String {
+    h.state().doc.as_ref().unwrap().title()
+}
+
+/// A workbench on `scene` with a plan made and not saved.
+fn with_unsaved_plan(scene: &str) -> Harness<'static, Workbench> {
+    let dir = scene_dir(scene);
+    let mut h = harness(Workbench::new(Settings::default(), Some(&dir), None));
+    settle(&mut h);
+    h.state_mut().plan.task = cairn_app::workbench::plan_panel::TaskChoice::Clear;
+    h.get_by_role_and_label(egui::Role::Button, "Plan").click();
+    settle(&mut h);
+    assert!(h.state().plan.steps() > 0, "{:?}", h.state().plan.message);
+    assert!(h.state().plan.dirty, "a new plan is unsaved");
+    h
+}
+
+/// Asserts that leaving was stopped by the unsaved-work question, with the plan still there,
+/// and answers it with `answer`.
+fn asked_then(h: &mut Harness<'_, Workbench>, stayed_on: &str, answer: &str) {
+    h.run_steps(2);
+    h.get_by_label("The plan has edits that are not saved.");
+    assert_eq!(scene_name(h), stayed_on, "nothing is left before the answer");
+    assert!(h.state().plan.editor.is_some() && h.state().plan.dirty);
+    h.get_by_role_and_label(egui::Role::Button, answer).click();
+    h.run_steps(2);
+}
+
+#[test]
+fn every_way_of_leaving_a_scene_asks_before_dropping_unsaved_plan_edits() {
+    let here = scene_dir("column-of-three").display().to_string();
+    let there = scene_dir("default");
+    // The Open field.
+    let mut h = with_unsaved_plan("column-of-three");
+    h.state_mut().open_text = there.display().to_string();
+    h.get_by_label("Open").click();
+    asked_then(&mut h, &here, "Cancel");
+    assert_eq!(scene_name(&h), here, "Cancel stays");
+    assert!(h.state().plan.dirty && h.state().plan.editor.is_some());
+    // Page Down (column-of-three's next folder by name is default).
+    h.key_press(egui::Key::PageDown);
+    asked_then(&mut h, &here, "Cancel");
+    // A pick from the Recent menu.
+    h.state_mut().settings.recent = vec![there.clone()];
+    h.run_steps(1);
+    h.get_by_label("Recent").click();
+    h.run_steps(1);
+    h.get_by_label(&there.display().to_string()).click();
+    asked_then(&mut h, &here, "Cancel");
+    // A folder dropped on the window.
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(DroppedFolder(there.clone())));
+    asked_then(&mut h, &here, "Open without saving");
+    assert_eq!(scene_name(&h), there.display().to_string(), "the user chose to go");
+    assert!(!h.state().plan.dirty && h.state().plan.editor.is_none());
+}
+
+/// A folder dropped on the window, as the windowing layer hands it to egui.
+#[derive(Debug)]
+struct DroppedFolder(std::path::PathBuf);
+
+impl egui::DroppedFile for DroppedFolder {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        Err("a folder has no bytes".into())
+    }
+}
+
+#[test]
+fn save_and_open_saves_the_plan_where_the_panel_says_then_opens() {
+    let mut h = with_unsaved_plan("column-of-three");
+    let out = tempfile::tempdir().unwrap();
+    let path = out.path().join("clear.json");
+    h.state_mut().plan.path_text = path.display().to_string();
+    let steps: Vec<ObjectId> = order(&h);
+    h.key_press(egui::Key::PageDown);
+    asked_then(&mut h, &scene_dir("column-of-three").display().to_string(), "Save and open");
+    assert_eq!(scene_name(&h), scene_dir("default").display().to_string());
+    let scene = cairn_core::scene::load(&scene_dir("column-of-three")).unwrap();
+    let saved = cairn_core::plan::load(&path, &scene).unwrap();
+    assert_eq!(saved.steps.iter().map(|s| s.object).collect::<Vec<_>>(), steps);
+}
+
+#[test]
+fn unsaved_annotations_are_asked_about_on_open_and_saved_on_page_down() {
+    // A copy of two sample scenes, so that saving annotations writes nowhere shared.
+    let tmp = tempfile::tempdir().unwrap();
+    for name in ["column-of-three", "default"] {
+        let to = tmp.path().join(name);
+        std::fs::create_dir(&to).unwrap();
+        for f in std::fs::read_dir(scene_dir(name)).unwrap() {
+            let f = f.unwrap().path();
+            std::fs::copy(&f, to.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    let first = tmp.path().join("column-of-three");
+    let second = tmp.path().join("default");
+    let mut settings = Settings::default();
+    settings.annotator = "ada".into();
+    let mut h = harness(Workbench::new(settings, Some(&first), None));
+    settle(&mut h);
+    h.get_by_label("Annotation mode").click();
+    h.run_steps(2);
+    h.get_by_label("Clear all").click();
+    h.run_steps(1);
+    click_object(&mut h, 3);
+    click_object(&mut h, 1);
+    assert!(h.state().annotate.dirty);
+    h.state_mut().open_text = second.display().to_string();
+    h.get_by_label("Open").click();
+    h.run_steps(2);
+    h.get_by_label("The scene has annotations that are not saved.");
+    h.get_by_role_and_label(egui::Role::Button, "Cancel").click();
+    h.run_steps(1);
+    assert_eq!(h.state().annotate.relations, vec![(3, 1)]);
+    // Page Down saves annotations first (a folder is labelled scene after scene), then goes.
+    h.key_press(egui::Key::PageDown);
+    settle(&mut h);
+    assert_eq!(scene_name(&h), second.display().to_string());
+    let saved = cairn_core::scene::load(&first).unwrap();
+    let pairs: Vec<_> = saved.support.iter().map(|r| (r.supporter, r.supported)).collect();
+    assert_eq!(pairs, vec![(3, 1)]);
+    // Page Up goes back, and at the first folder it stays.
+    h.key_press(egui::Key::PageUp);
+    settle(&mut h);
+    assert_eq!(scene_name(&h), first.display().to_string());
+    h.key_press(egui::Key::PageUp);
+    settle(&mut h);
+    assert_eq!(scene_name(&h), first.display().to_string());
+}
+
+#[test]
+fn work_a_crash_left_unsaved_is_offered_back_on_the_next_start() {
+    use cairn_app::workbench::autosave::Autosave;
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("autosave.json");
+    let dir = scene_dir("column-of-three");
+    let start = |file: &Path| {
+        harness(Workbench::new(Settings::default(), Some(&dir), None).with_autosave(Autosave::at(file.to_path_buf())))
+    };
+    let mut h = start(&file);
+    settle(&mut h);
+    h.state_mut().plan.task = cairn_app::workbench::plan_panel::TaskChoice::Clear;
+    h.get_by_role_and_label(egui::Role::Button, "Plan").click();
+    settle(&mut h);
+    let steps = order(&h);
+    assert!(file.exists(), "the unsaved plan is on disk as soon as it is made");
+    // The process dies: no dialog, no save.
+    drop(h);
+    let mut h = start(&file);
+    h.run_steps(2);
+    h.get_by_label("Unsaved work from last time");
+    h.get_by_role_and_label(egui::Role::Button, "Restore").click();
+    settle(&mut h);
+    assert_eq!(order(&h), steps);
+    assert!(h.state().plan.dirty, "the restored plan is still unsaved");
+    assert!(file.exists());
+    // Saving it ends the autosave.
+    let out = tmp.path().join("plan.json");
+    h.state_mut().plan.path_text = out.display().to_string();
+    h.get_by_label("Save plan").click();
+    h.run_steps(2);
+    assert!(!h.state().plan.dirty && out.exists());
+    assert!(!file.exists(), "nothing unsaved, nothing kept");
+    // Discarding what is offered removes it too.
+    std::fs::write(
+        &file,
+        serde_json::to_vec(&cairn_app::workbench::autosave::Snapshot::new(
+            Some(dir.clone()),
+            None,
+            String::new(),
+            Some(vec![(1, 2)]),
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let mut h = start(&file);
+    h.run_steps(2);
+    h.get_by_role_and_label(egui::Role::Button, "Discard").click();
+    h.run_steps(2);
+    assert!(!file.exists());
+    assert!(!h.state().annotate.dirty);
+}
+
 /// The main view rendered by wgpu on the CPU: the default scene with the heatmap of the bottom
 /// box, the support graph, the grasp order and the placement candidates on. It needs a wgpu
 /// adapter (Mesa's lavapipe, Debian's mesa-vulkan-drivers), which a machine with only the Rust

@@ -320,3 +320,130 @@ fn status_of(link: &Link, id: &str) -> String {
         .and_then(|a| a.body["status"].as_str().map(str::to_string))
         .unwrap_or_default()
 }
+
+#[cfg(test)]
+mod tests {
+    use std::io::{BufRead, BufReader, Read, Write};
+    use std::net::TcpListener;
+    use std::time::Instant;
+
+    use super::*;
+
+    /// One request as the stub robot saw it.
+    struct Seen {
+        at: Instant,
+        key: Option<String>,
+        body: Vec<u8>,
+    }
+
+    /// A robot that answers each request with the next of `answers` (status, JSON body) and
+    /// closes the connection; the requests come back when it has answered them all.
+    fn stub_robot(answers: &[(u16, &str)]) -> (String, std::thread::JoinHandle<Vec<Seen>>) {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("http://{}", listener.local_addr().unwrap());
+        let answers: Vec<(u16, String)> =
+            answers.iter().map(|(s, b)| (*s, (*b).to_owned())).collect();
+        let handle = std::thread::spawn(move || {
+            let mut seen = Vec::new();
+            for (status, body) in answers {
+                let (stream, _) = listener.accept().unwrap();
+                let mut reader = BufReader::new(stream);
+                let (mut length, mut key) = (0usize, None);
+                loop {
+                    let mut line = String::new();
+                    reader.read_line(&mut line).unwrap();
+                    let line = line.trim_end();
+                    if line.is_empty() {
+                        break;
+                    }
+                    if let Some((name, value)) = line.split_once(':') {
+                        match name.to_ascii_lowercase().as_str() {
+                            "content-length" => length = value.trim().parse().unwrap(),
+                            "idempotency-key" => key = Some(value.trim().to_owned()),
+                            _ => {}
+                        }
+                    }
+                }
+                let mut sent = vec![0; length];
+                reader.read_exact(&mut sent).unwrap();
+                seen.push(Seen {
+                    at: Instant::now(),
+                    key,
+                    body: sent,
+                });
+                let mut stream = reader.into_inner();
+                write!(
+                    stream,
+                    "HTTP/1.1 {status} X\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n\r\n{body}",
+                    body.len()
+                )
+                .unwrap();
+            }
+            seen
+        });
+        (url, handle)
+    }
+
+    fn link(url: &str, attempts: u32) -> Link {
+        Link {
+            attempts,
+            backoff: Duration::from_millis(40),
+            ..Link::new(url, "t")
+        }
+    }
+
+    #[test]
+    fn busy_and_failing_answers_are_retried_with_doubling_waits_and_the_same_key() {
+        let (url, robot) = stub_robot(&[
+            (503, r#"{"error":"busy"}"#),
+            (429, r#"{"error":"slow down"}"#),
+            (201, r#"{"id":"p1","status":"accepted"}"#),
+        ]);
+        let answer = submit(&link(&url, 5), "key-1", b"{\"plan\":1}").unwrap();
+        assert_eq!((answer.status, answer.body["id"].as_str()), (201, Some("p1")));
+        let seen = robot.join().unwrap();
+        assert_eq!(seen.len(), 3);
+        for s in &seen {
+            assert_eq!(s.key.as_deref(), Some("key-1"));
+            assert_eq!(s.body, b"{\"plan\":1}");
+        }
+        // The first wait is the link's back-off, the second twice that.
+        assert!(seen[1].at - seen[0].at >= Duration::from_millis(40));
+        assert!(seen[2].at - seen[1].at >= Duration::from_millis(80));
+    }
+
+    #[test]
+    fn a_refusal_is_not_retried() {
+        let (url, robot) = stub_robot(&[(400, r#"{"error":"bad_plan","message":"no steps"}"#)]);
+        match submit(&link(&url, 5), "key-2", b"{}") {
+            Err(LinkError::Refused { status, code, message, .. }) => {
+                assert_eq!((status, code.as_str(), message.as_str()), (400, "bad_plan", "no steps"));
+            }
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+        assert_eq!(robot.join().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_robot_failing_every_attempt_is_unreachable_with_its_last_answer() {
+        let (url, robot) = stub_robot(&[(503, "{}"), (502, "{}"), (500, r#"{"error":"storage"}"#)]);
+        match status(&link(&url, 3), "p1") {
+            Err(LinkError::Unreachable { attempts, last, .. }) => {
+                assert_eq!(attempts, 3);
+                assert!(last.contains("500") && last.contains("storage"), "{last}");
+            }
+            other => panic!("expected unreachable, got {other:?}"),
+        }
+        assert_eq!(robot.join().unwrap().len(), 3);
+    }
+
+    #[test]
+    fn no_robot_listening_is_unreachable_after_every_attempt() {
+        let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let started = Instant::now();
+        let err = status(&link(&format!("http://127.0.0.1:{port}"), 3), "p1").unwrap_err();
+        assert!(matches!(err, LinkError::Unreachable { attempts: 3, .. }), "{err}");
+        // Two waits: 40 ms, then 80 ms.
+        assert!(started.elapsed() >= Duration::from_millis(120));
+    }
+}

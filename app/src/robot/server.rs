@@ -120,14 +120,18 @@ pub fn serve(
     }
 }
 
+/// Counts and faults. The executor's state lock is held only for memory reads, never across
+/// disk I/O, so this (and `status`) answers on tokio's worker threads without blocking them.
 async fn health(State(app): State<App>) -> Response {
-    let plans = app.executor.list();
-    let count = |s: &str| plans.iter().filter(|p| p.status.name() == s).count();
+    let h = app.executor.health();
     axum::Json(json!({
-        "status": "ok",
-        "plans": plans.len(),
-        "accepted": count("accepted"),
-        "running": count("running"),
+        "status": if h.is_ok() { "ok" } else { "degraded" },
+        "plans": h.plans,
+        "accepted": h.accepted,
+        "running": h.running,
+        "worker_restarts": h.worker_restarts,
+        "last_fault": h.last_fault,
+        "storage_error": h.storage_error,
     }))
     .into_response()
 }
@@ -233,6 +237,9 @@ async fn abort(State(app): State<App>, Path(id): Path<String>) -> Response {
         }
         Ok(Err(e @ AbortError::Finished { .. })) => {
             error(StatusCode::CONFLICT, "already_finished", e.to_string())
+        }
+        Ok(Err(e @ AbortError::Store { .. })) => {
+            error(StatusCode::INTERNAL_SERVER_ERROR, "storage", e.to_string())
         }
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string()),
     }

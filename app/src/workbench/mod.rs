@@ -8,6 +8,7 @@
 
 pub mod annotate;
 pub mod approve;
+pub mod autosave;
 pub mod colours;
 pub mod document;
 pub mod graph_panel;
@@ -68,6 +69,8 @@ pub struct Settings {
     pub show_3d: bool,
     pub show_graph: bool,
     pub last_scene: Option<PathBuf>,
+    /// Scene folders opened lately, the latest first.
+    pub recent: Vec<PathBuf>,
     pub annotator: String,
     pub operator: String,
     /// The new object's size for placement candidates and replenishment, mm.
@@ -87,6 +90,7 @@ impl Default for Settings {
             show_3d: true,
             show_graph: true,
             last_scene: None,
+            recent: Vec::new(),
             annotator: String::new(),
             operator: String::new(),
             new_object: [40.0, 120.0, 80.0],
@@ -98,6 +102,9 @@ impl Default for Settings {
 }
 
 const SETTINGS_KEY: &str = "cairn-settings";
+
+/// How many scene folders the Recent menu keeps.
+const RECENT: usize = 8;
 
 /// A plan and what rehearsing it in the physics twin showed: the scene after every step.
 pub struct Rehearsal {
@@ -124,6 +131,8 @@ pub struct Planned {
     pub editor: Editor,
     pub review: Review,
     pub rehearsal: Option<Rehearsal>,
+    /// The plan is what its file holds (loaded, not made or recovered): nothing to save.
+    pub saved: bool,
 }
 
 pub struct Edited {
@@ -138,14 +147,12 @@ pub enum Slot {
     Failed(String),
 }
 
-/// What closing the window is waiting for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Closing {
-    No,
-    /// Unsaved work: the user is asked.
-    Asking,
-    /// The user chose; the window may close.
-    Confirmed,
+/// A way of leaving the scene on screen that waits for the user's word on unsaved work.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Leaving {
+    Quit,
+    /// Open this scene folder instead.
+    Open(PathBuf),
 }
 
 pub struct Workbench {
@@ -163,7 +170,14 @@ pub struct Workbench {
     pub open_text: String,
     analyses: HashMap<(u64, PredictorKind), Slot>,
     jobs: jobs::Jobs<Output>,
-    closing: Closing,
+    /// Asking whether to save before leaving the scene (quitting, or opening another).
+    pub leaving: Option<Leaving>,
+    /// The user chose to quit: the window may close.
+    quit_confirmed: bool,
+    /// Where work in progress is kept as it changes; none in tests that do not ask for it.
+    pub autosave: Option<autosave::Autosave>,
+    /// Work a previous run left unsaved, offered back until the user answers.
+    pub recovery: Option<autosave::Snapshot>,
 }
 
 impl Workbench {
@@ -183,10 +197,13 @@ impl Workbench {
             open_text: String::new(),
             analyses: HashMap::new(),
             jobs: Default::default(),
-            closing: Closing::No,
+            leaving: None,
+            quit_confirmed: false,
+            autosave: None,
+            recovery: None,
         };
         match scene {
-            Some(dir) => wb.open(dir),
+            Some(dir) => wb.replace_document(dir),
             None => match Document::built_in() {
                 Ok(doc) => wb.set_document(doc),
                 Err(e) => wb.error = Some(e),
@@ -199,11 +216,36 @@ impl Workbench {
         wb
     }
 
-    /// Opens a scene folder; on failure the current scene stays and the error shows.
+    /// Keeps work in progress in `autosave` from now on, and offers back what a previous run
+    /// left there.
+    pub fn with_autosave(mut self, autosave: autosave::Autosave) -> Self {
+        match autosave.left_over() {
+            Ok(found) => self.recovery = found,
+            Err(e) => self.error = Some(e),
+        }
+        self.autosave = Some(autosave);
+        self
+    }
+
+    /// Opens a scene folder in place of the one on screen. With unsaved work the user is
+    /// asked first (save, discard or stay), as on quitting.
     pub fn open(&mut self, dir: &Path) {
+        if self.has_unsaved_work() {
+            self.leaving = Some(Leaving::Open(dir.to_path_buf()));
+        } else {
+            self.replace_document(dir);
+        }
+    }
+
+    /// Opens a scene folder now, dropping whatever was unsaved; on failure the current scene
+    /// stays and the error shows.
+    fn replace_document(&mut self, dir: &Path) {
         match Document::open(dir) {
             Ok(doc) => {
                 self.settings.last_scene = Some(dir.to_path_buf());
+                self.settings.recent.retain(|p| p != dir);
+                self.settings.recent.insert(0, dir.to_path_buf());
+                self.settings.recent.truncate(RECENT);
                 self.set_document(doc);
             }
             Err(e) => self.error = Some(e),
@@ -339,6 +381,7 @@ impl Workbench {
         self.collect_jobs();
         robot::poll(self, &ctx);
         self.keyboard(&ctx);
+        self.dropped(&ctx);
         if self.plan.pending_load {
             self.plan.pending_load = false;
             plan_panel::load(self, &ctx);
@@ -360,6 +403,9 @@ impl Workbench {
         egui::CentralPanel::default().show(ui, |ui| self.central(ui, &ctx));
         self.approve_dialog(&ctx);
         self.closing(&ctx);
+        self.leaving_dialog(&ctx);
+        self.recovery_dialog(&ctx);
+        self.keep_autosave();
         if self.plan.playing || self.jobs.is_busy() {
             ctx.request_repaint_after(std::time::Duration::from_millis(50));
         }
@@ -382,6 +428,19 @@ impl Workbench {
                     let dir = PathBuf::from(self.open_text.trim());
                     self.open(&dir);
                 }
+                let recent = self.settings.recent.clone();
+                ui.add_enabled_ui(!recent.is_empty(), |ui| {
+                    ui.menu_button("Recent", |ui| {
+                        for dir in recent {
+                            if ui.button(dir.display().to_string()).clicked() {
+                                self.open(&dir);
+                                ui.close();
+                            }
+                        }
+                    })
+                    .response
+                    .on_hover_text("scene folders opened lately; drop a folder on the window to open it")
+                });
                 let (before, after) = self.doc.as_ref().map_or((None, None), |d| {
                     (d.sibling(-1).cloned(), d.sibling(1).cloned())
                 });
@@ -439,6 +498,10 @@ impl Workbench {
                 if let Some(r) = self.robot.summary() {
                     ui.separator();
                     ui.label(r);
+                }
+                if let Some(e) = self.autosave.as_ref().and_then(|a| a.error.as_ref()) {
+                    ui.separator();
+                    ui.colored_label(ui.visuals().warn_fg_color, e);
                 }
             });
         });
@@ -669,7 +732,8 @@ impl Workbench {
     }
 
     /// The next or previous scene in the folder. Annotations made on this one are saved first,
-    /// so that a folder can be labelled scene after scene without a dialog each time.
+    /// so that a folder can be labelled scene after scene without a dialog each time; unsaved
+    /// plan edits are asked about, as on any way of leaving the scene.
     pub fn go_to_sibling(&mut self, step: isize) {
         let Some(next) = self.doc.as_ref().and_then(|d| d.sibling(step)).cloned() else {
             return;
@@ -683,6 +747,147 @@ impl Workbench {
         self.open(&next);
     }
 
+    /// A scene folder dropped on the window opens (a file dropped from one opens its folder).
+    fn dropped(&mut self, ctx: &egui::Context) {
+        let dropped = ctx.input(|i| {
+            i.raw.dropped_files.first().map(|f| f.path().to_path_buf())
+        });
+        if let Some(path) = dropped {
+            let dir = if path.is_dir() {
+                path
+            } else {
+                path.parent().map(Path::to_path_buf).unwrap_or(path)
+            };
+            self.open(&dir);
+        }
+    }
+
+    /// What is unsaved now, for the autosave.
+    fn work_in_progress(&self) -> Option<autosave::Snapshot> {
+        let doc = self.doc.as_ref()?;
+        let plan = self
+            .plan
+            .dirty
+            .then(|| self.plan.editor.as_ref().map(|e| e.plan().to_json()))
+            .flatten();
+        let annotations = self.annotate.dirty.then(|| self.annotate.relations.clone());
+        (plan.is_some() || annotations.is_some()).then(|| {
+            autosave::Snapshot::new(
+                (!doc.built_in).then(|| doc.dir.clone()),
+                plan,
+                self.plan.path_text.clone(),
+                annotations,
+            )
+        })
+    }
+
+    fn keep_autosave(&mut self) {
+        // While the previous run's work is offered, its file stays as it is; while a worker
+        // has the plan, the last snapshot of it stands.
+        if self.recovery.is_some() || (self.plan.dirty && self.plan.editor.is_none()) {
+            return;
+        }
+        let now = self.work_in_progress();
+        if let Some(a) = &mut self.autosave {
+            a.keep(now);
+        }
+    }
+
+    /// Takes the previous run's unsaved work back: its scene, its plan and its annotations.
+    pub fn restore(&mut self, ctx: &egui::Context) {
+        let Some(snapshot) = self.recovery.take() else {
+            return;
+        };
+        match &snapshot.scene {
+            Some(dir) => self.replace_document(dir),
+            None => match Document::built_in() {
+                Ok(doc) => self.set_document(doc),
+                Err(e) => self.error = Some(e),
+            },
+        }
+        if let Some(relations) = snapshot.annotations {
+            self.annotate.relations = relations;
+            self.annotate.dirty = true;
+        }
+        self.plan.path_text = snapshot.plan_path;
+        if let Some(text) = snapshot.plan {
+            let origin = autosave_origin(self);
+            plan_panel::load_text(self, ctx, &text, &origin, false);
+            // Unsaved from here on: while the worker reviews it, the autosave keeps its file.
+            self.plan.dirty = self.plan.working;
+        }
+    }
+
+    fn recovery_dialog(&mut self, ctx: &egui::Context) {
+        let Some(snapshot) = &self.recovery else {
+            return;
+        };
+        let text = snapshot.describe();
+        egui::Modal::new(egui::Id::unique("recover unsaved work")).show(ctx, |ui| {
+            ui.heading("Unsaved work from last time");
+            ui.label(format!("Cairn was closed with {text}."));
+            ui.horizontal(|ui| {
+                if ui.button("Restore").clicked() {
+                    self.restore(ctx);
+                }
+                if ui.button("Discard").clicked() {
+                    self.recovery = None;
+                }
+            });
+        });
+    }
+
+    /// Asks what to do with unsaved work before opening another scene.
+    fn leaving_dialog(&mut self, ctx: &egui::Context) {
+        let Some(Leaving::Open(dir)) = self.leaving.clone() else {
+            return;
+        };
+        let modal = egui::Modal::new(egui::Id::unique("unsaved work before opening")).show(ctx, |ui| {
+            ui.heading("Unsaved work");
+            self.unsaved_lines(ui);
+            ui.label(format!("Open {} anyway?", dir.display()));
+            ui.horizontal(|ui| {
+                if ui.button("Save and open").clicked() {
+                    self.save_all();
+                    if !self.has_unsaved_work() {
+                        self.leaving = None;
+                        self.replace_document(&dir);
+                    }
+                }
+                if ui.button("Open without saving").clicked() {
+                    self.leaving = None;
+                    self.replace_document(&dir);
+                }
+                if ui.button("Cancel").clicked() {
+                    self.leaving = None;
+                }
+            });
+        });
+        if modal.should_close() {
+            self.leaving = None;
+        }
+    }
+
+    fn unsaved_lines(&self, ui: &mut egui::Ui) {
+        if self.plan.dirty {
+            ui.label("The plan has edits that are not saved.");
+        }
+        if self.annotate.dirty {
+            ui.label("The scene has annotations that are not saved.");
+        }
+    }
+
+    /// Saves the plan and the annotations, each where its panel says; a failure shows in the
+    /// panel and leaves that work unsaved.
+    fn save_all(&mut self) {
+        if self.plan.dirty {
+            plan_panel::save(self);
+        }
+        if self.annotate.dirty {
+            annotate::save(self);
+        }
+    }
+
     fn approve_dialog(&mut self, ctx: &egui::Context) {
         approve::ui(self, ctx);
     }
@@ -690,47 +895,52 @@ impl Workbench {
     /// Unsaved work is never lost on quit: closing asks first.
     fn closing(&mut self, ctx: &egui::Context) {
         let requested = ctx.input(|i| i.viewport().close_requested());
-        if requested && self.closing != Closing::Confirmed && self.has_unsaved_work() {
+        if requested && !self.quit_confirmed && self.has_unsaved_work() {
             ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
-            self.closing = Closing::Asking;
+            self.leaving = Some(Leaving::Quit);
         }
-        if self.closing != Closing::Asking {
+        if self.leaving != Some(Leaving::Quit) {
             return;
         }
         let modal = egui::Modal::new(egui::Id::unique("unsaved work")).show(ctx, |ui| {
             ui.heading("Unsaved work");
-            if self.plan.dirty {
-                ui.label("The plan has edits that are not saved.");
-            }
-            if self.annotate.dirty {
-                ui.label("The scene has annotations that are not saved.");
-            }
+            self.unsaved_lines(ui);
             ui.horizontal(|ui| {
                 if ui.button("Save and quit").clicked() {
-                    if self.plan.dirty {
-                        plan_panel::save(self);
-                    }
-                    if self.annotate.dirty {
-                        annotate::save(self);
-                    }
+                    self.save_all();
                     if !self.has_unsaved_work() {
-                        self.closing = Closing::Confirmed;
-                        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                        self.quit(ctx);
                     }
                 }
                 if ui.button("Quit without saving").clicked() {
-                    self.closing = Closing::Confirmed;
-                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                    // Left on purpose: the autosave goes too.
+                    self.plan.dirty = false;
+                    self.annotate.dirty = false;
+                    self.quit(ctx);
                 }
                 if ui.button("Cancel").clicked() {
-                    self.closing = Closing::No;
+                    self.leaving = None;
                 }
             });
         });
-        if modal.should_close() && self.closing == Closing::Asking {
-            self.closing = Closing::No;
+        if modal.should_close() && self.leaving == Some(Leaving::Quit) {
+            self.leaving = None;
         }
     }
+
+    fn quit(&mut self, ctx: &egui::Context) {
+        self.leaving = None;
+        self.quit_confirmed = true;
+        self.keep_autosave();
+        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+    }
+}
+
+/// The name a recovered plan's problems are reported under.
+fn autosave_origin(wb: &Workbench) -> PathBuf {
+    wb.autosave
+        .as_ref()
+        .map_or_else(|| PathBuf::from("autosave.json"), |a| a.path().to_path_buf())
 }
 
 /// The new object's width, height and depth (mm), each field named for screen readers and tests.
@@ -775,9 +985,12 @@ pub fn run(scene: Option<PathBuf>, plan: Option<PathBuf>) -> anyhow::Result<()> 
                 .storage
                 .and_then(|s| eframe::get_value::<Settings>(s, SETTINGS_KEY))
                 .unwrap_or_default();
-            Ok(Box::new(App {
-                workbench: Workbench::new(settings, scene.as_deref(), plan.as_deref()),
-            }))
+            let mut workbench = Workbench::new(settings, scene.as_deref(), plan.as_deref());
+            match autosave::Autosave::default_path() {
+                Some(path) => workbench = workbench.with_autosave(autosave::Autosave::at(path)),
+                None => tracing::warn!("no folder for the autosave: work in progress is kept in memory only"),
+            }
+            Ok(Box::new(App { workbench }))
         }),
     )
     .map_err(|e| anyhow::anyhow!("cannot open the workbench window: {e}"))

@@ -2,7 +2,7 @@
 //! step through the rehearsed states, edit (every edit is reviewed by core before the user goes
 //! on), undo and redo, save and load.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use cairn_core::collapse::CollapsePredictor;
@@ -15,7 +15,7 @@ use cairn_core::plan::replenish::{ReplenishRequest, plan_replenish};
 use cairn_core::plan::simulate::{SimulateOptions, simulate};
 use cairn_core::plan::{self, Action, Arm, Plan, Step};
 use cairn_core::scene::{ObjectId, Scene};
-use cairn_core::synth::build::render_state;
+use cairn_core::render::render_state;
 use eframe::egui;
 
 use super::document::{State, next_state_id};
@@ -164,7 +164,7 @@ impl PlanPanel {
                 self.review = Some(p.review);
                 self.rehearsal = p.rehearsal;
                 self.step = 0;
-                self.dirty = true;
+                self.dirty = !p.saved;
             }
             Err(e) => self.message = Some(format!("no plan: {e}")),
         }
@@ -209,6 +209,7 @@ fn prepare(
     scene: Arc<Scene>,
     plan: Plan,
     predictor: Arc<dyn CollapsePredictor>,
+    saved: bool,
 ) -> Result<Planned, String> {
     let mut editor = Editor::new(scene.clone(), plan, predictor);
     let review = editor.review().map_err(|e| e.to_string())?;
@@ -217,6 +218,7 @@ fn prepare(
         editor,
         review,
         rehearsal,
+        saved,
     })
 }
 
@@ -309,7 +311,7 @@ pub fn start_planning(wb: &mut Workbench, ctx: &egui::Context) {
     wb.spawn(format!("planning ({})", request.planner), ctx, move || {
         let made = make_plan(&scene, &name, &request, predictor.as_ref());
         Output::Planned(Box::new(
-            made.and_then(|plan| prepare(scene, plan, predictor)),
+            made.and_then(|plan| prepare(scene, plan, predictor, false)),
         ))
     });
 }
@@ -387,20 +389,19 @@ pub fn save(wb: &mut Workbench) {
 /// Loads the plan at the path in the panel, checked against the scene; reviewing and
 /// rehearsing it happen on a worker.
 pub fn load(wb: &mut Workbench, ctx: &egui::Context) {
-    let Some(doc) = &wb.doc else { return };
     let path = PathBuf::from(wb.plan.path_text.trim());
+    match std::fs::read_to_string(&path) {
+        Ok(text) => load_text(wb, ctx, &text, &path, true),
+        Err(e) => wb.plan.message = Some(format!("{}: {e}", path.display())),
+    }
+}
+
+/// Takes a plan's JSON (from `origin`) into the panel. `saved`: the text is what `origin`
+/// holds, so the plan has no unsaved edits; a plan recovered from the autosave has.
+pub fn load_text(wb: &mut Workbench, ctx: &egui::Context, text: &str, origin: &Path, saved: bool) {
+    let Some(doc) = &wb.doc else { return };
     let scene = doc.state.scene.clone();
-    let loaded = plan::Plan::from_json(
-        &match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) => {
-                wb.plan.message = Some(format!("{}: {e}", path.display()));
-                return;
-            }
-        },
-        &path,
-    );
-    let plan = match loaded {
+    let plan = match plan::Plan::from_json(text, origin) {
         Ok(p) => p,
         Err(e) => {
             wb.plan.message = Some(e.to_string());
@@ -415,10 +416,14 @@ pub fn load(wb: &mut Workbench, ctx: &egui::Context) {
         }
     };
     wb.plan.working = true;
-    wb.plan.message = Some(format!("loaded {}", path.display()));
+    wb.plan.message = Some(if saved {
+        format!("loaded {}", origin.display())
+    } else {
+        "restored the unsaved plan".to_string()
+    });
     // A plan with problems still loads, so that the user sees and fixes them.
     wb.spawn("reviewing the loaded plan", ctx, move || {
-        Output::Planned(Box::new(prepare(scene, plan, predictor)))
+        Output::Planned(Box::new(prepare(scene, plan, predictor, saved)))
     });
 }
 

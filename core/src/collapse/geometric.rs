@@ -20,7 +20,7 @@ use super::{
     CollapsePredictor, Heatmap, ObjectPixels, PredictError, Prediction, require_boxes,
     require_target,
 };
-use crate::scene::{ObjectId, OrientedBox, Scene, Shelf, convex_hull};
+use crate::scene::{ObjectId, OrientedBox, Scene, Shelf, convex_hull, in_convex};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct GeometricPredictor {
@@ -149,7 +149,7 @@ impl ContactModel {
             .iter()
             .flat_map(|c| c.points.iter().copied())
             .collect();
-        inside_hull(&convex_hull(points), &self.centres[i])
+        in_convex(&convex_hull(points), &self.centres[i], HULL_SLACK)
     }
 
     /// The objects that fall when `target` is pulled out, by index.
@@ -309,21 +309,8 @@ fn shelf_contact(shelf: &Shelf, points: &[Point3<f64>], tol: f64) -> Option<Cont
     })
 }
 
-/// Whether a point lies inside (or within 0.1 mm of the edge of) a counter-clockwise convex hull.
-/// A hull of fewer than three points has no area and holds nothing up.
-fn inside_hull(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
-    const SLACK: f64 = 1e-4;
-    if hull.len() < 3 {
-        return false;
-    }
-    (0..hull.len()).all(|k| {
-        let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
-        let edge = b - a;
-        let len = edge.norm();
-        // Signed distance of p to the left of edge a -> b.
-        (edge.x * (p.y - a.y) - edge.y * (p.x - a.x)) / len >= -SLACK
-    })
-}
+/// How far outside a contact's hull (metres) a centre of mass still counts as over it.
+const HULL_SLACK: f64 = 1e-4;
 
 #[cfg(test)]
 mod tests {
@@ -358,12 +345,13 @@ mod tests {
         ];
         let hull = convex_hull(pts);
         assert_eq!(hull.len(), 4);
-        assert!(inside_hull(&hull, &Point2::new(0.5, 0.5)));
-        assert!(inside_hull(&hull, &Point2::new(1.0, 0.5)), "on the edge");
-        assert!(!inside_hull(&hull, &Point2::new(1.1, 0.5)));
-        assert!(!inside_hull(
+        assert!(in_convex(&hull, &Point2::new(0.5, 0.5), HULL_SLACK));
+        assert!(in_convex(&hull, &Point2::new(1.0, 0.5), HULL_SLACK), "on the edge");
+        assert!(!in_convex(&hull, &Point2::new(1.1, 0.5), HULL_SLACK));
+        assert!(!in_convex(
             &convex_hull(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)]),
-            &Point2::new(0.5, 0.0)
+            &Point2::new(0.5, 0.0),
+            HULL_SLACK
         ));
     }
 

@@ -247,7 +247,8 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
                         path,
                         "topic",
                         format!(
-                            "several {kind} topics; choose one with --topic ({})",
+                            "several {kind} topics; choose one with {} ({})",
+                            if kind == "depth" { "--topic" } else { "--colour-topic" },
                             listing()
                         ),
                     )),
@@ -265,9 +266,12 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
             ),
         )
     })?;
-    let colour_topic = pick(&selection.colour_topic, "color", is_colour)
-        .ok()
-        .flatten();
+    // A colour topic asked for by name must be there; without one, colour is optional and a
+    // recording with several colour topics is read in depth alone.
+    let colour_topic = match &selection.colour_topic {
+        Some(_) => pick(&selection.colour_topic, "color", is_colour)?,
+        None => pick(&None, "color", is_colour).ok().flatten(),
+    };
     // Camera info beside the depth topic: the one sharing the longest topic prefix.
     let info_topic = all
         .iter()
@@ -754,5 +758,125 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("short-data.mcap"), "{err}");
+    }
+
+    /// Two cameras in one recording, each with depth, colour and camera info.
+    fn two_camera_bag(path: &Path) {
+        let depth = |v: u16| -> Vec<u8> { [v; 4].iter().flat_map(|d| d.to_le_bytes()).collect() };
+        let k = [300.0, 0.0, 1.0, 0.0, 300.0, 1.0, 0.0, 0.0, 1.0];
+        write_bag(
+            path,
+            &[
+                ("/a/depth/camera_info", CAMERA_INFO_SCHEMA, 1, info_msg(2, 2, k)),
+                ("/b/depth/camera_info", CAMERA_INFO_SCHEMA, 1, info_msg(2, 2, k)),
+                ("/a/depth/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "16UC1", &depth(500), 2)),
+                ("/b/depth/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "16UC1", &depth(900), 2)),
+                ("/a/color/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "rgb8", &[10; 12], 3)),
+                ("/b/color/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "rgb8", &[200; 12], 3)),
+            ],
+        );
+    }
+
+    #[test]
+    fn topics_chosen_by_name_are_the_ones_read_and_a_missing_one_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("two.mcap");
+        two_camera_bag(&path);
+        let err = read_frame(&path, &BagSelection::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("two.mcap: topic: several depth topics; choose one with --topic"),
+            "{err}"
+        );
+        let chosen = |depth: &str, colour: Option<&str>| {
+            read_frame(
+                &path,
+                &BagSelection {
+                    depth_topic: Some(depth.into()),
+                    colour_topic: colour.map(String::from),
+                    ..BagSelection::default()
+                },
+            )
+        };
+        let b = chosen("/b/depth/image_raw", Some("/b/color/image_raw")).unwrap();
+        assert_eq!(b.depth.get_pixel(0, 0).0[0], 0.9);
+        assert_eq!(b.colour.unwrap().get_pixel(0, 0).0, [200, 200, 200]);
+        let a = chosen("/a/depth/image_raw", Some("/a/color/image_raw")).unwrap();
+        assert_eq!(a.depth.get_pixel(0, 0).0[0], 0.5);
+        assert_eq!(a.colour.unwrap().get_pixel(0, 0).0, [10, 10, 10]);
+        // Without a colour topic named, two colour topics leave the frame in depth alone.
+        let depth_only = chosen("/a/depth/image_raw", None).unwrap();
+        assert!(depth_only.colour.is_none() && depth_only.colour_topic.is_none());
+        let err = chosen("/a/depth/image_raw", Some("/nope")).unwrap_err().to_string();
+        assert!(err.contains("two.mcap: topic: no topic '/nope'"), "{err}");
+        let err = chosen("/nope", None).unwrap_err().to_string();
+        assert!(err.contains("no topic '/nope'"), "{err}");
+        let err = chosen("/a/depth/camera_info", None).unwrap_err().to_string();
+        assert!(err.contains("carries sensor_msgs/msg/CameraInfo"), "{err}");
+    }
+
+    mod hostile {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn valid(dir: &Path) -> Vec<u8> {
+            let path = dir.join("valid.mcap");
+            two_camera_bag(&path);
+            std::fs::read(path).unwrap()
+        }
+
+        fn read(dir: &Path, bytes: &[u8]) -> Result<BagFrame, ImportError> {
+            let path = dir.join("cell.mcap");
+            std::fs::write(&path, bytes).unwrap();
+            read_frame(
+                &path,
+                &BagSelection {
+                    depth_topic: Some("/a/depth/image_raw".into()),
+                    ..BagSelection::default()
+                },
+            )
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+            #[test]
+            fn random_bytes_are_an_error_naming_the_file(
+                bytes in proptest::collection::vec(any::<u8>(), 0..4096),
+                magic in any::<bool>(),
+            ) {
+                let dir = tempfile::tempdir().unwrap();
+                let mut content = if magic { mcap::MAGIC.to_vec() } else { Vec::new() };
+                content.extend_from_slice(&bytes);
+                let err = read(dir.path(), &content).unwrap_err().to_string();
+                prop_assert!(err.contains("cell.mcap"), "{}", err);
+            }
+
+            #[test]
+            fn a_cut_recording_is_an_error_naming_the_file(cut in 0.0f64..1.0) {
+                let dir = tempfile::tempdir().unwrap();
+                let full = valid(dir.path());
+                let end = (cut * full.len() as f64) as usize;
+                // The footer's magic is the last 8 bytes: a cut anywhere before loses it.
+                let err = read(dir.path(), &full[..end.min(full.len() - 1)]).unwrap_err().to_string();
+                prop_assert!(err.contains("cell.mcap"), "{}", err);
+            }
+
+            #[test]
+            fn a_recording_with_bytes_changed_never_panics(
+                at in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 1..8),
+            ) {
+                let dir = tempfile::tempdir().unwrap();
+                let mut bytes = valid(dir.path());
+                let n = bytes.len();
+                for (where_, value) in at {
+                    bytes[((where_ * n as f64) as usize).min(n - 1)] = value;
+                }
+                if let Err(e) = read(dir.path(), &bytes) {
+                    prop_assert!(e.to_string().contains("cell.mcap"), "{}", e);
+                }
+            }
+        }
     }
 }

@@ -16,7 +16,7 @@ use super::segment::{
     DOMINANT_CELL, NONE, Organized, SegmentParams, colour_around, counted, distinct_colours,
     four_neighbours,
 };
-use crate::scene::{axes_square_to, convex_hull, in_convex};
+use crate::scene::{ON_EDGE, axes_square_to, convex_hull, in_convex};
 
 /// How near (in chromaticity) a pixel's colour must lie to one of a patch's colours to count
 /// for it, as a share of `colour_join`, the least distance between two of them: at a half, no
@@ -142,11 +142,14 @@ fn colour_parts(
     let mut by_count = cells.clone();
     by_count.sort_by_key(|c| std::cmp::Reverse(c.1));
     let mut colours: Vec<[f32; 2]> = Vec::new();
+    // A colour gathers the pixels of the cells within `radius` of it, at most the cells of the
+    // square around that disc (25 at the default `colour_join`): where even that many cells of
+    // a count fall short of `min_patch`, no colour left is a part's.
+    let radius = SIDE_RADIUS_SHARE * params.colour_join;
+    let across = 2 * (radius / DOMINANT_CELL).ceil() as usize + 1;
+    let cells_in_reach = across * across;
     for &(k, n) in &by_count {
-        // A colour gathers the pixels of the cells within `SIDE_RADIUS_SHARE` of `colour_join`
-        // of it, at most 25 of them: where even that many cells of this count fall short of
-        // `min_patch`, no colour left is a part's.
-        if colours.len() == MAX_COLOURS || 25 * (n as usize) < params.min_patch {
+        if colours.len() == MAX_COLOURS || cells_in_reach * (n as usize) < params.min_patch {
             break;
         }
         let c = centre(k);
@@ -163,7 +166,6 @@ fn colour_parts(
             }
         }
     }
-    let radius = SIDE_RADIUS_SHARE * params.colour_join;
     let part_of: Vec<Option<u8>> = own
         .iter()
         .map(|&i| {
@@ -230,7 +232,7 @@ fn colour_parts(
                 pixels_of(k)
                     .filter(|&i| {
                         let p = Point2::new((i % frame.width) as f64, (i / frame.width) as f64);
-                        in_convex(hull, &p)
+                        in_convex(hull, &p, ON_EDGE)
                     })
                     .count()
             };

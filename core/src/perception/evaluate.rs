@@ -6,9 +6,8 @@ use std::collections::{BTreeMap, HashMap};
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 
 use super::segment::{SegmentParams, segment};
-use crate::plan::replenish::{ArrangementClass, classify};
 use crate::render::render;
-use crate::scene::{DepthImage, LabelImage, ObjectId, OrientedBox, Scene};
+use crate::scene::{ArrangementClass, DepthImage, LabelImage, ObjectId, OrientedBox, Scene, classify};
 
 /// A true object and the predicted one it was matched with (None when unmatched).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -338,6 +337,153 @@ fn face_plane(b: &OrientedBox, p: &Point3<f64>) -> (Vector3<f64>, f64) {
         .unwrap_or(0);
     let normal = rotation * (Vector3::ith(axis, 1.0) * local[axis].signum());
     (normal, normal.dot(&b.center.coords) + b.size[axis] / 2.0)
+}
+
+/// One scored scene, as the list of the worst ones gives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScoredScene {
+    /// The scene's index in the evaluation.
+    pub scene: usize,
+    pub mean_iou: f64,
+    pub objects: usize,
+    pub found: usize,
+    pub flush_pairs: Vec<(ObjectId, ObjectId)>,
+    pub joined: Vec<Vec<ObjectId>>,
+    pub split: Vec<ObjectId>,
+}
+
+/// Per arrangement: scenes, the sum of their mean IoUs, and how many were counted right.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ArrangementTally {
+    pub scenes: usize,
+    pub iou_sum: f64,
+    pub right: usize,
+}
+
+/// The figures of a segmentation evaluation, added up one scored scene at a time.
+#[derive(Debug, Clone, Default)]
+pub struct Tally {
+    pub scenes: usize,
+    pub objects: usize,
+    iou_sum: f64,
+    /// Scenes whose object count came out right.
+    pub right: usize,
+    /// Scenes where objects were joined (too few found) or split (too many): which way the
+    /// count goes wrong says which parameters to turn.
+    pub too_few: usize,
+    pub too_many: usize,
+    /// A right count can hide a join cancelled by a split or by a stray piece: scenes where a
+    /// found object holds most of two true ones, where a true one holds most of two found
+    /// ones, and where every true object came out alone.
+    pub joined: usize,
+    pub split: usize,
+    pub apart: usize,
+    /// Scenes holding goods that stand flush, and how many of those came out right: depth has
+    /// no seam between such goods, so they bound what depth alone can count.
+    pub flush: usize,
+    pub flush_right: usize,
+    pub by_arrangement: BTreeMap<String, ArrangementTally>,
+    /// Box errors of every matched object: centre (mm) and angle (degrees).
+    centre_mm: Vec<f64>,
+    angle_deg: Vec<f64>,
+    /// (true class, found class) of every matched object.
+    pub classes: BTreeMap<(ArrangementClass, ArrangementClass), usize>,
+    scored: Vec<ScoredScene>,
+}
+
+impl Tally {
+    /// Adds scene `index`, generated in `arrangement`, as `score` scored it.
+    pub fn add(&mut self, index: usize, arrangement: &str, score: &SceneScores) {
+        let masks = &score.masks;
+        let iou = masks.mean_iou();
+        let right = masks.count_right();
+        self.scenes += 1;
+        self.iou_sum += iou;
+        self.right += usize::from(right);
+        self.objects += masks.matches.len();
+        self.too_few += usize::from(masks.predicted < masks.matches.len());
+        self.too_many += usize::from(masks.predicted > masks.matches.len());
+        self.joined += usize::from(!masks.joined.is_empty());
+        self.split += usize::from(!masks.split.is_empty());
+        self.apart += usize::from(masks.every_object_apart());
+        if !score.flush_pairs.is_empty() {
+            self.flush += 1;
+            self.flush_right += usize::from(right);
+        }
+        let a = self.by_arrangement.entry(arrangement.to_owned()).or_default();
+        a.scenes += 1;
+        a.iou_sum += iou;
+        a.right += usize::from(right);
+        self.scored.push(ScoredScene {
+            scene: index,
+            mean_iou: iou,
+            objects: masks.matches.len(),
+            found: masks.predicted,
+            flush_pairs: score.flush_pairs.clone(),
+            joined: masks.joined.clone(),
+            split: masks.split.clone(),
+        });
+        for b in &score.boxes {
+            self.centre_mm.push(b.centre_error * 1000.0);
+            self.angle_deg.push(b.angle_error.to_degrees());
+            *self.classes.entry((b.true_class, b.found_class)).or_default() += 1;
+        }
+    }
+
+    pub fn mean_iou(&self) -> f64 {
+        self.iou_sum / self.scenes.max(1) as f64
+    }
+
+    /// The share of scenes counted right.
+    pub fn count_accuracy(&self) -> f64 {
+        self.right as f64 / self.scenes.max(1) as f64
+    }
+
+    /// The share counted right among the scenes without goods standing flush.
+    pub fn count_accuracy_without_flush(&self) -> f64 {
+        (self.right - self.flush_right) as f64 / (self.scenes - self.flush).max(1) as f64
+    }
+
+    /// The share of scenes where every object came out alone.
+    pub fn every_object_apart(&self) -> f64 {
+        self.apart as f64 / self.scenes.max(1) as f64
+    }
+
+    /// Mean and median box centre error, mm.
+    pub fn centre_error_mm(&self) -> (f64, f64) {
+        mean_and_median(&self.centre_mm)
+    }
+
+    /// Mean and median box angle error, degrees.
+    pub fn angle_error_deg(&self) -> (f64, f64) {
+        mean_and_median(&self.angle_deg)
+    }
+
+    /// The share of matched objects whose arrangement class came out right.
+    pub fn arrangement_accuracy(&self) -> f64 {
+        let total: usize = self.classes.values().sum();
+        let right: usize = self.classes.iter().filter(|((t, f), _)| t == f).map(|(_, n)| n).sum();
+        right as f64 / total.max(1) as f64
+    }
+
+    /// The `n` scenes of lowest mean IoU, lowest first (ties in the order they were added).
+    pub fn worst(&self, n: usize) -> Vec<&ScoredScene> {
+        let mut all: Vec<&ScoredScene> = self.scored.iter().collect();
+        all.sort_by(|a, b| a.mean_iou.total_cmp(&b.mean_iou).then(a.scene.cmp(&b.scene)));
+        all.truncate(n);
+        all
+    }
+}
+
+/// The mean and the median (the upper one of an even count); zeros for no values.
+fn mean_and_median(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    (mean, sorted[sorted.len() / 2])
 }
 
 #[cfg(test)]

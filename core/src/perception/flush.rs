@@ -18,7 +18,7 @@ use nalgebra::{Point2, Point3, Vector2, Vector3};
 
 use super::plane::least_squares;
 use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
-use crate::scene::{convex_hull, in_convex};
+use crate::scene::{ON_EDGE, convex_hull, in_convex};
 
 /// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
 const CELL: f64 = 0.004;
@@ -489,7 +489,7 @@ impl FaceGrid {
             .collect();
         let whole = self.hull_of((0..filled.len()).filter(|&c| filled[c]));
         let open_inside = |hull: &[Point2<f64>]| -> Vec<bool> {
-            open.iter().map(|p| in_convex(hull, p)).collect()
+            open.iter().map(|p| in_convex(hull, p, ON_EDGE)).collect()
         };
         let in_whole = open_inside(&whole);
         let open_in_whole = in_whole.iter().filter(|&&x| x).count();

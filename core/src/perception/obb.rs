@@ -1,31 +1,16 @@
 //! Oriented bounding boxes by PCA and bounding-box decomposition (paper 003 section 2.2,
 //! eqs. 1-2).
 
-use nalgebra::{Matrix3, Point3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 
+use super::plane::Spread;
 use crate::scene::{OrientedBox, axes_square_to};
 
 /// The PCA box of a set of points: axes are the eigenvectors of their covariance, extents the
 /// points' spread along them. None for fewer than three points.
 pub fn pca_box(points: &[Point3<f32>]) -> Option<OrientedBox> {
-    if points.len() < 3 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let mean = points
-        .iter()
-        .fold(Vector3::<f64>::zeros(), |s, p| s + p.coords.cast::<f64>())
-        / n;
-    let cov = points.iter().fold(Matrix3::<f64>::zeros(), |m, p| {
-        let d = p.coords.cast::<f64>() - mean;
-        m + d * d.transpose()
-    }) / n;
-    let eig = SymmetricEigen::new(cov);
-    // Axes by decreasing spread, made right-handed so they form a rotation.
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let a0 = eig.eigenvectors.column(order[0]).normalize();
-    let a1 = eig.eigenvectors.column(order[1]).normalize();
+    // Axes by decreasing spread; `box_along` makes them right-handed so they form a rotation.
+    let [(_, a0), (_, a1), _] = Spread::of(points.iter().copied())?.axes();
     Some(box_along(points, a0, a1))
 }
 

@@ -16,8 +16,11 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
-use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Point2, Point3, Vector3};
 
+use crate::scene::convex_hull;
+
+use super::plane::Spread;
 use super::segment::{
     NONE, Organized, SegmentParams, distinct_colours, four_neighbours, same_chroma,
 };
@@ -102,28 +105,20 @@ impl Piece {
         }
     }
 
-    /// The mean and covariance of the points on the face, when there are enough for a plane.
-    fn fit_spread(&self) -> Option<(Vector3<f64>, Matrix3<f64>)> {
-        if self.fit_count < 3 {
-            return None;
-        }
-        let n = self.fit_count as f64;
-        let mean = self.sum / n;
-        Some((mean, self.sum_squares / n - mean * mean.transpose()))
+    /// The spread of the points on the face, when there are enough for a plane.
+    fn fit_spread(&self) -> Option<Spread> {
+        Spread::from_sums(self.fit_count, self.sum, self.sum_squares)
     }
 
     /// The plane (the centroid of all points, the unit normal of the least-squares fit to the
     /// points on the face, facing `eye`) and the RMS distance of those points from their fit.
     fn plane(&self, eye: &Point3<f32>) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
-        let (_, covariance) = self.fit_spread()?;
+        let (mut normal, rms) = self.fit_spread()?.normal();
         let centroid = self.point_sum / self.count as f64;
-        let eigen = SymmetricEigen::new(covariance);
-        let k = eigen.eigenvalues.imin();
-        let mut normal: Vector3<f64> = eigen.eigenvectors.column(k).into_owned();
         if normal.dot(&(eye.coords.cast::<f64>() - centroid)) < 0.0 {
             normal = -normal;
         }
-        Some((centroid, normal, eigen.eigenvalues[k].max(0.0).sqrt()))
+        Some((centroid, normal, rms))
     }
 
     /// Whether the piece is too narrow to have a plane of its own and lies in the plane
@@ -137,52 +132,28 @@ impl Piece {
         normal: &Vector3<f64>,
         tolerance: f64,
     ) -> bool {
-        let Some((mean, covariance)) = self.fit_spread() else {
+        let Some(spread) = self.fit_spread() else {
             return false;
         };
-        let mut spreads = SymmetricEigen::new(covariance).eigenvalues;
-        spreads.as_mut_slice().sort_by(f64::total_cmp);
-        let offset = normal.dot(&(mean - centroid));
-        let off_plane = normal.dot(&(covariance * normal)).max(0.0) + offset * offset;
-        spreads[1].max(0.0).sqrt() <= tolerance && off_plane.sqrt() <= tolerance
+        let middle = spread.axes()[1].0;
+        let offset = normal.dot(&(spread.mean - centroid));
+        let off_plane = normal.dot(&(spread.covariance * normal)).max(0.0) + offset * offset;
+        middle.sqrt() <= tolerance && off_plane.sqrt() <= tolerance
     }
 
-    /// Convex hull of the pixel centres, counter-clockwise in image coordinates (monotone
-    /// chain over the rows' end pixels).
-    fn hull(&self) -> Vec<(f64, f64)> {
-        let mut points: Vec<(f64, f64)> = Vec::new();
+    /// Convex hull of the pixel centres, counter-clockwise in image coordinates: the hull of
+    /// each row's end pixels, which is the hull of all of them.
+    fn hull(&self) -> Vec<Point2<f64>> {
+        let mut points = Vec::new();
         for (y, row) in self.rows.iter().enumerate() {
             if let Some((lo, hi)) = row {
-                points.push((f64::from(*lo), y as f64));
+                points.push(Point2::new(f64::from(*lo), y as f64));
                 if hi != lo {
-                    points.push((f64::from(*hi), y as f64));
+                    points.push(Point2::new(f64::from(*hi), y as f64));
                 }
             }
         }
-        points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-        let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
-            (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
-        };
-        if points.len() < 3 {
-            return points;
-        }
-        // Lower chain left to right, upper chain back; each ends where the other starts.
-        let mut hull: Vec<(f64, f64)> = Vec::with_capacity(points.len() + 1);
-        let mut chain = |ordered: &mut dyn Iterator<Item = &(f64, f64)>| {
-            let start = hull.len();
-            for &p in ordered {
-                while hull.len() >= start + 2
-                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
-                {
-                    hull.pop();
-                }
-                hull.push(p);
-            }
-            hull.pop();
-        };
-        chain(&mut points.iter());
-        chain(&mut points.iter().rev());
-        hull
+        convex_hull(points)
     }
 }
 
@@ -259,7 +230,7 @@ enum Side {
 }
 
 /// The columns a convex polygon covers in row `y`, or `None` if it misses the row.
-fn span(hull: &[(f64, f64)], y: f64) -> Option<(f64, f64)> {
+fn span(hull: &[Point2<f64>], y: f64) -> Option<(f64, f64)> {
     let mut range: Option<(f64, f64)> = None;
     let mut widen = |x: f64| {
         range = Some(match range {
@@ -267,14 +238,14 @@ fn span(hull: &[(f64, f64)], y: f64) -> Option<(f64, f64)> {
             Some((lo, hi)) => (lo.min(x), hi.max(x)),
         });
     };
-    for (k, &a) in hull.iter().enumerate() {
+    for (k, a) in hull.iter().enumerate() {
         let b = hull[(k + 1) % hull.len()];
-        if (a.1 - y) * (b.1 - y) <= 0.0 {
-            if a.1 == b.1 {
-                widen(a.0);
-                widen(b.0);
+        if (a.y - y) * (b.y - y) <= 0.0 {
+            if a.y == b.y {
+                widen(a.x);
+                widen(b.x);
             } else {
-                widen(a.0 + (y - a.1) / (b.1 - a.1) * (b.0 - a.0));
+                widen(a.x + (y - a.y) / (b.y - a.y) * (b.x - a.x));
             }
         }
     }
@@ -322,8 +293,8 @@ fn inside(
     }
     let (mut top, mut bottom, mut left, mut right) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for p in &hull {
-        (top, bottom) = (top.min(p.1), bottom.max(p.1));
-        (left, right) = (left.min(p.0), right.max(p.0));
+        (top, bottom) = (top.min(p.y), bottom.max(p.y));
+        (left, right) = (left.min(p.x), right.max(p.x));
     }
     let w = frame.width;
     let (x0, y0) = (left.max(0.0) as usize, top.max(0.0) as usize);
@@ -808,7 +779,7 @@ mod tests {
     #[test]
     fn the_hull_of_a_filled_rectangle_is_its_corners() {
         let pixels: Vec<(u32, usize)> = (2..6).flat_map(|y| (3..9).map(move |x| (x, y))).collect();
-        let mut hull = piece_of(&pixels, 8).hull();
+        let mut hull: Vec<(f64, f64)> = piece_of(&pixels, 8).hull().iter().map(|p| (p.x, p.y)).collect();
         hull.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
         assert_eq!(hull, vec![(3.0, 2.0), (3.0, 5.0), (8.0, 2.0), (8.0, 5.0)]);
     }
@@ -829,7 +800,7 @@ mod tests {
 
     #[test]
     fn a_slanted_edge_narrows_the_span() {
-        let hull = vec![(0.0, 0.0), (4.0, 0.0), (0.0, 4.0)];
+        let hull = [(0.0, 0.0), (4.0, 0.0), (0.0, 4.0)].map(|(x, y)| Point2::new(x, y));
         let (lo, hi) = span(&hull, 2.0).unwrap();
         assert!(
             (lo - 0.0).abs() < 1e-9 && (hi - 2.0).abs() < 1e-9,

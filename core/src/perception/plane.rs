@@ -47,28 +47,82 @@ pub(super) struct PlaneFit {
     pub(super) rms: f64,
 }
 
-/// The smallest principal axis of the points' scatter; None for fewer than three points.
+/// The smallest principal axis of the points' spread; None for fewer than three points.
 pub(super) fn least_squares(points: impl Iterator<Item = Point3<f32>> + Clone) -> Option<PlaneFit> {
-    let (sum, n) = points
-        .clone()
-        .fold((Vector3::<f64>::zeros(), 0usize), |(s, n), p| {
-            (s + p.coords.cast::<f64>(), n + 1)
-        });
-    if n < 3 {
-        return None;
-    }
-    let mean = sum / n as f64;
-    let scatter = points.fold(Matrix3::<f64>::zeros(), |m, p| {
-        let d = p.coords.cast::<f64>() - mean;
-        m + d * d.transpose()
-    });
-    let eig = SymmetricEigen::new(scatter);
-    let k = eig.eigenvalues.imin();
+    let spread = Spread::of(points)?;
+    let (normal, rms) = spread.normal();
     Some(PlaneFit {
-        mean: Point3::from(mean),
-        normal: eig.eigenvectors.column(k).into_owned().normalize(),
-        rms: (eig.eigenvalues[k].max(0.0) / n as f64).sqrt(),
+        mean: Point3::from(spread.mean),
+        normal,
+        rms,
     })
+}
+
+/// Where points lie and how they spread: their mean and covariance, in double precision. Every
+/// plane fit, box fit and line direction of perception is a principal axis of one of these.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Spread {
+    pub(super) mean: Vector3<f64>,
+    pub(super) covariance: Matrix3<f64>,
+}
+
+impl Spread {
+    /// The spread of points, in two passes (the mean, then the deviations from it), which
+    /// keeps it accurate far from the origin. None for fewer than three points.
+    pub(super) fn of(points: impl Iterator<Item = Point3<f32>> + Clone) -> Option<Self> {
+        let (sum, n) = points
+            .clone()
+            .fold((Vector3::<f64>::zeros(), 0usize), |(s, n), p| {
+                (s + p.coords.cast::<f64>(), n + 1)
+            });
+        if n < 3 {
+            return None;
+        }
+        let mean = sum / n as f64;
+        let scatter = points.fold(Matrix3::<f64>::zeros(), |m, p| {
+            let d = p.coords.cast::<f64>() - mean;
+            m + d * d.transpose()
+        });
+        Some(Spread {
+            mean,
+            covariance: scatter / n as f64,
+        })
+    }
+
+    /// The spread of `count` points from running sums: of the points, and of their outer
+    /// products. None for fewer than three points.
+    pub(super) fn from_sums(count: usize, sum: Vector3<f64>, sum_squares: Matrix3<f64>) -> Option<Self> {
+        if count < 3 {
+            return None;
+        }
+        let n = count as f64;
+        let mean = sum / n;
+        Some(Spread {
+            mean,
+            covariance: sum_squares / n - mean * mean.transpose(),
+        })
+    }
+
+    /// The principal axes by decreasing variance: each variance (not below zero) and its unit
+    /// axis.
+    pub(super) fn axes(&self) -> [(f64, Vector3<f64>); 3] {
+        let eigen = SymmetricEigen::new(self.covariance);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+        order.map(|k| {
+            (
+                eigen.eigenvalues[k].max(0.0),
+                eigen.eigenvectors.column(k).into_owned().normalize(),
+            )
+        })
+    }
+
+    /// The least-squares normal of a plane through the mean (the axis of least variance,
+    /// either way round) and the RMS distance of the points from that plane.
+    pub(super) fn normal(&self) -> (Vector3<f64>, f64) {
+        let (variance, axis) = self.axes()[2];
+        (axis, variance.sqrt())
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -235,86 +235,211 @@ impl Default for SegmentParams {
     }
 }
 
+/// How a parameter is written on the command line: lengths in millimetres, angles in degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamUnit {
+    Millimetres,
+    Degrees,
+    /// A plain number (a share, a cosine, a chromaticity distance).
+    Number,
+    /// A whole number (pixels, voxels, passes, iterations).
+    Count,
+}
+
+/// The values one parameter takes, in the command line's units. The bounds keep every value
+/// one the segmentation can run with: a voxel of 0 divides by zero, a smoothing radius of a
+/// million pixels never ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamRange {
+    pub unit: ParamUnit,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl ParamRange {
+    const fn new(unit: ParamUnit, min: f64, max: f64) -> Self {
+        Self { unit, min, max }
+    }
+
+    fn describe(&self) -> String {
+        let what = match self.unit {
+            ParamUnit::Millimetres => "a length in millimetres",
+            ParamUnit::Degrees => "an angle in degrees",
+            ParamUnit::Number => "a number",
+            ParamUnit::Count => "a whole number",
+        };
+        format!("{what} from {} to {}", self.min, self.max)
+    }
+}
+
+/// Where a parameter's value lives in `SegmentParams`.
+enum Slot<'a> {
+    F32(&'a mut f32),
+    F64(&'a mut f64),
+    Usize(&'a mut usize),
+    U32(&'a mut u32),
+}
+
 impl SegmentParams {
-    /// Sets one parameter by its documented name (docs/import.md), with lengths in millimetres
-    /// and angles in degrees as the command line speaks them: `set("smoothness", "15")`.
-    pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
-        let number = || {
-            value
-                .trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| format!("{name}: '{value}' is not a number of at least 0"))
-        };
-        let mm = || number().map(|v| (v / 1000.0) as f32);
-        let degrees = || number().map(|v| (v as f32).to_radians());
-        let count = || {
-            value
-                .trim()
-                .parse::<usize>()
-                .map_err(|_| format!("{name}: '{value}' is not a whole number"))
-        };
-        match name {
-            "method" => self.method = value.parse()?,
-            "margin" => self.margin = mm()?,
-            "front_reach" => self.front_reach = mm()?,
-            "voxel" => self.voxel = mm()?,
-            "planes.search" => self.planes.search = mm()?,
-            "planes.max_tilt" => self.planes.max_tilt = degrees()?,
-            "planes.min_inliers" => self.planes.min_inliers = count()?,
-            "planes.ransac.distance" => self.planes.ransac.distance = mm()?,
-            "planes.ransac.iterations" => self.planes.ransac.iterations = count()?,
-            "plane_distance" => self.plane_distance = mm()?,
-            "plane_normal_angle" => self.plane_normal_angle = degrees()?,
-            "smoothing_radius" => self.smoothing_radius = count()? as u32,
-            "smoothing_jump" => self.smoothing_jump = mm()?,
-            "normal_radius" => self.normal_radius = count()?.max(1) as u32,
-            "continuity" => self.continuity = mm()?,
-            "continuity_per_pixel" => self.continuity_per_pixel = number()? as f32,
-            "max_gap" => self.max_gap = mm()?,
-            "smoothness" => self.smoothness = degrees()?,
-            "colour_jump" => self.colour_jump = number()? as f32,
-            "colour_join" => self.colour_join = number()? as f32,
-            "colour_split" => self.colour_split = number()?.min(1.0) as f32,
-            "min_patch" => self.min_patch = count()?,
-            "convexity" => {
-                // The one signed parameter: a small negative value tolerates slightly concave
-                // edges (LCCP's concavity tolerance).
-                self.convexity = value
-                    .trim()
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|v| (-1.0..=1.0).contains(v))
-                    .ok_or_else(|| format!("{name}: '{value}' is not a number from -1 to 1"))?
+    /// Every numeric parameter by its documented name (docs/import.md); `method` is the one
+    /// more.
+    pub const NAMES: &'static [&'static str] = &[
+        "margin",
+        "front_reach",
+        "voxel",
+        "planes.search",
+        "planes.max_tilt",
+        "planes.min_inliers",
+        "planes.ransac.distance",
+        "planes.ransac.iterations",
+        "plane_distance",
+        "plane_normal_angle",
+        "smoothing_radius",
+        "smoothing_jump",
+        "normal_radius",
+        "continuity",
+        "continuity_per_pixel",
+        "max_gap",
+        "smoothness",
+        "colour_jump",
+        "colour_join",
+        "colour_split",
+        "min_patch",
+        "convexity",
+        "parallel",
+        "min_border",
+        "oblique",
+        "oblique_pixels",
+        "edge_alignment",
+        "occluded_distance",
+        "occluded_angle",
+        "occluded_stray",
+        "occluded_reach",
+        "notch_share",
+        "notch_depth",
+        "step_depth",
+        "crease_angle",
+        "waist_width",
+        "cluster_tolerance",
+        "min_cluster_voxels",
+        "decomposition.threshold",
+        "decomposition.positions",
+        "decomposition.min_points",
+        "decomposition.min_extent",
+        "decomposition.max_depth",
+        "min_object",
+        "sliver_width",
+        "fill_passes",
+        "second_face_share",
+        "min_thickness",
+    ];
+
+    /// The values `name` takes; `None` for no such numeric parameter.
+    pub fn range(name: &str) -> Option<ParamRange> {
+        Self::default().slot(name).map(|(_, r)| r)
+    }
+
+    fn slot(&mut self, name: &str) -> Option<(Slot<'_>, ParamRange)> {
+        use ParamUnit::{Count, Degrees, Millimetres as Mm, Number};
+        use Slot::{F32, F64, U32, Usize};
+        const PIXELS: f64 = 1e8;
+        let r = ParamRange::new;
+        Some(match name {
+            "margin" => (F32(&mut self.margin), r(Mm, 0.0, 1000.0)),
+            "front_reach" => (F32(&mut self.front_reach), r(Mm, 0.0, 2000.0)),
+            "voxel" => (F32(&mut self.voxel), r(Mm, 0.1, 100.0)),
+            "planes.search" => (F32(&mut self.planes.search), r(Mm, 0.0, 1000.0)),
+            "planes.max_tilt" => (F32(&mut self.planes.max_tilt), r(Degrees, 0.0, 90.0)),
+            "planes.min_inliers" => (Usize(&mut self.planes.min_inliers), r(Count, 3.0, PIXELS)),
+            "planes.ransac.distance" => (F32(&mut self.planes.ransac.distance), r(Mm, 0.01, 100.0)),
+            "planes.ransac.iterations" => {
+                (Usize(&mut self.planes.ransac.iterations), r(Count, 1.0, 100_000.0))
             }
-            "parallel" => self.parallel = number()? as f32,
-            "min_border" => self.min_border = count()?,
-            "oblique" => self.oblique = degrees()?,
-            "oblique_pixels" => self.oblique_pixels = count()?,
-            "edge_alignment" => self.edge_alignment = number()?.min(1.0) as f32,
-            "occluded_distance" => self.occluded_distance = mm()?,
-            "occluded_angle" => self.occluded_angle = degrees()?,
-            "occluded_stray" => self.occluded_stray = number()?.min(1.0) as f32,
-            "occluded_reach" => self.occluded_reach = mm()?,
-            "notch_share" => self.notch_share = number()? as f32,
-            "notch_depth" => self.notch_depth = mm()?,
-            "step_depth" => self.step_depth = mm()?,
-            "crease_angle" => self.crease_angle = degrees()?,
-            "waist_width" => self.waist_width = mm()?,
-            "cluster_tolerance" => self.cluster_tolerance = mm()?,
-            "min_cluster_voxels" => self.min_cluster_voxels = count()?,
-            "decomposition.threshold" => self.decomposition.threshold = number()?,
-            "decomposition.positions" => self.decomposition.positions = count()?,
-            "decomposition.min_points" => self.decomposition.min_points = count()?,
-            "decomposition.min_extent" => self.decomposition.min_extent = number()? / 1000.0,
-            "decomposition.max_depth" => self.decomposition.max_depth = count()?,
-            "min_object" => self.min_object = count()?,
-            "sliver_width" => self.sliver_width = count()?,
-            "fill_passes" => self.fill_passes = count()?,
-            "second_face_share" => self.second_face_share = number()?,
-            "min_thickness" => self.min_thickness = mm()?,
-            other => return Err(format!("no segmentation parameter '{other}'")),
+            "plane_distance" => (F32(&mut self.plane_distance), r(Mm, 0.0, 100.0)),
+            "plane_normal_angle" => (F32(&mut self.plane_normal_angle), r(Degrees, 0.0, 180.0)),
+            "smoothing_radius" => (U32(&mut self.smoothing_radius), r(Count, 0.0, 20.0)),
+            "smoothing_jump" => (F32(&mut self.smoothing_jump), r(Mm, 0.0, 1000.0)),
+            "normal_radius" => (U32(&mut self.normal_radius), r(Count, 1.0, 20.0)),
+            "continuity" => (F32(&mut self.continuity), r(Mm, 0.0, 1000.0)),
+            "continuity_per_pixel" => (F32(&mut self.continuity_per_pixel), r(Number, 0.0, 1000.0)),
+            "max_gap" => (F32(&mut self.max_gap), r(Mm, 0.0, 1000.0)),
+            "smoothness" => (F32(&mut self.smoothness), r(Degrees, 0.0, 180.0)),
+            // Chromaticities lie in the unit square: no two are more than 1.5 apart.
+            "colour_jump" => (F32(&mut self.colour_jump), r(Number, 0.0, 1.5)),
+            "colour_join" => (F32(&mut self.colour_join), r(Number, 0.0, 1.5)),
+            "colour_split" => (F32(&mut self.colour_split), r(Number, 0.0, 1.0)),
+            "min_patch" => (Usize(&mut self.min_patch), r(Count, 0.0, PIXELS)),
+            // The one signed parameter: a small negative value tolerates slightly concave edges
+            // (LCCP's concavity tolerance).
+            "convexity" => (F32(&mut self.convexity), r(Number, -1.0, 1.0)),
+            "parallel" => (F32(&mut self.parallel), r(Number, 0.0, 2.0)),
+            "min_border" => (Usize(&mut self.min_border), r(Count, 0.0, PIXELS)),
+            "oblique" => (F32(&mut self.oblique), r(Degrees, 0.0, 90.0)),
+            "oblique_pixels" => (Usize(&mut self.oblique_pixels), r(Count, 0.0, PIXELS)),
+            "edge_alignment" => (F32(&mut self.edge_alignment), r(Number, 0.0, 1.0)),
+            "occluded_distance" => (F32(&mut self.occluded_distance), r(Mm, 0.0, 1000.0)),
+            "occluded_angle" => (F32(&mut self.occluded_angle), r(Degrees, 0.0, 90.0)),
+            "occluded_stray" => (F32(&mut self.occluded_stray), r(Number, 0.0, 1.0)),
+            "occluded_reach" => (F32(&mut self.occluded_reach), r(Mm, 0.0, 1000.0)),
+            "notch_share" => (F32(&mut self.notch_share), r(Number, 0.0, 1.0)),
+            "notch_depth" => (F32(&mut self.notch_depth), r(Mm, 0.0, 1000.0)),
+            "step_depth" => (F32(&mut self.step_depth), r(Mm, 0.0, 1000.0)),
+            "crease_angle" => (F32(&mut self.crease_angle), r(Degrees, 0.0, 90.0)),
+            "waist_width" => (F32(&mut self.waist_width), r(Mm, 0.0, 1000.0)),
+            "cluster_tolerance" => (F32(&mut self.cluster_tolerance), r(Mm, 0.1, 1000.0)),
+            "min_cluster_voxels" => (Usize(&mut self.min_cluster_voxels), r(Count, 1.0, PIXELS)),
+            "decomposition.threshold" => (F64(&mut self.decomposition.threshold), r(Number, 0.0, 1.0)),
+            "decomposition.positions" => {
+                (Usize(&mut self.decomposition.positions), r(Count, 1.0, 1000.0))
+            }
+            "decomposition.min_points" => {
+                (Usize(&mut self.decomposition.min_points), r(Count, 1.0, PIXELS))
+            }
+            "decomposition.min_extent" => {
+                (F64(&mut self.decomposition.min_extent), r(Mm, 0.0, 1000.0))
+            }
+            "decomposition.max_depth" => {
+                (Usize(&mut self.decomposition.max_depth), r(Count, 0.0, 16.0))
+            }
+            "min_object" => (Usize(&mut self.min_object), r(Count, 0.0, PIXELS)),
+            "sliver_width" => (Usize(&mut self.sliver_width), r(Count, 0.0, 1000.0)),
+            "fill_passes" => (Usize(&mut self.fill_passes), r(Count, 0.0, 100.0)),
+            "second_face_share" => (F64(&mut self.second_face_share), r(Number, 0.0, 1.0)),
+            "min_thickness" => (F32(&mut self.min_thickness), r(Mm, 0.0, 1000.0)),
+            _ => return None,
+        })
+    }
+
+    /// Sets one parameter by its documented name (docs/import.md), with lengths in millimetres
+    /// and angles in degrees as the command line speaks them: `set("smoothness", "15")`. A
+    /// value outside the parameter's range is refused with the range, and changes nothing.
+    pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
+        if name == "method" {
+            self.method = value.parse()?;
+            return Ok(());
+        }
+        let Some((slot, range)) = self.slot(name) else {
+            return Err(format!("no segmentation parameter '{name}'"));
+        };
+        let refused = || format!("{name}: '{value}' is not {}", range.describe());
+        let v = match range.unit {
+            ParamUnit::Count => value.trim().parse::<u64>().map_err(|_| refused())? as f64,
+            _ => value.trim().parse::<f64>().map_err(|_| refused())?,
+        };
+        // NaN fails both comparisons, and so is refused too.
+        if !(v >= range.min && v <= range.max) {
+            return Err(refused());
+        }
+        let si = match range.unit {
+            ParamUnit::Millimetres => v / 1000.0,
+            ParamUnit::Degrees => v.to_radians(),
+            ParamUnit::Number | ParamUnit::Count => v,
+        };
+        match slot {
+            Slot::F32(x) => *x = si as f32,
+            Slot::F64(x) => *x = si,
+            Slot::Usize(x) => *x = v as usize,
+            Slot::U32(x) => *x = v as u32,
         }
         Ok(())
     }
@@ -1566,24 +1691,10 @@ impl BorderLine {
     /// line at all: about 1.4 times as far along it as across. The bar is low because a border
     /// is L-shaped where a top seen at a grazing angle meets its front.
     fn direction(&self) -> Option<Vector3<f32>> {
-        if self.count < 3 {
-            return None;
-        }
-        let n = self.count as f64;
-        let mean = self.sum / n;
-        let covariance = self.sum_squares / n - mean * mean.transpose();
-        let eigen = covariance.symmetric_eigen();
-        let mut order = [0usize, 1, 2];
-        order.sort_by(|&x, &y| eigen.eigenvalues[y].total_cmp(&eigen.eigenvalues[x]));
-        let (first, second) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
+        let [(first, along), (second, _), _] =
+            super::plane::Spread::from_sums(self.count, self.sum, self.sum_squares)?.axes();
         // Variances: twice the variance is 1.4 times the spread.
-        (first > 0.0 && first >= 2.0 * second.max(0.0)).then(|| {
-            eigen
-                .eigenvectors
-                .column(order[0])
-                .into_owned()
-                .cast::<f32>()
-        })
+        (first > 0.0 && first >= 2.0 * second).then(|| along.cast::<f32>())
     }
 }
 
@@ -2557,6 +2668,98 @@ mod tests {
         );
         assert!(p.set("voxel", "-4").unwrap_err().contains("voxel"));
         assert!(p.set("voxel", "NaN").is_err());
+    }
+
+    mod parameters_at_their_limits {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// A small frame in colour with printed goods, so that every step (colour included)
+        /// runs on it, fast enough for hundreds of segmentations.
+        fn frame() -> &'static (Camera, Shelf, DepthImage, RgbImage) {
+            static FRAME: std::sync::OnceLock<(Camera, Shelf, DepthImage, RgbImage)> =
+                std::sync::OnceLock::new();
+            FRAME.get_or_init(|| {
+                let boxes = [
+                    (1, [0.11, 0.13, 0.03], [0.10, 0.10, 0.06], [0.0, 0.0, 0.0]),
+                    (2, [0.22, 0.16, 0.05], [0.10, 0.08, 0.10], [0.0, 0.0, 12.0]),
+                    (3, [0.16, 0.12, 0.09], [0.06, 0.05, 0.05], [0.0, 0.0, 0.0]),
+                ];
+                let (camera, shelf, view) = posed_rendering(&boxes, 160, 120, 5, Packaging::Printed);
+                (camera, shelf, view.depth, view.rgb)
+            })
+        }
+
+        /// Segments the frame with `params` in both methods; checks what any run must give.
+        fn runs_with(params: &SegmentParams) {
+            let (camera, shelf, depth, rgb) = frame();
+            for method in [Method::RegionGrowing, Method::Euclidean] {
+                let p = SegmentParams { method, ..*params };
+                let seg = segment(depth, Some(rgb), camera, shelf, &p);
+                assert_eq!(seg.masks.dimensions(), depth.dimensions());
+                assert_eq!(
+                    seg.boxes.len(),
+                    seg.masks.pixels().map(|l| l.0[0]).filter(|&l| l != 0).collect::<std::collections::BTreeSet<_>>().len(),
+                    "one box per mask"
+                );
+            }
+        }
+
+        #[test]
+        fn every_parameter_at_both_ends_of_its_range_segments_and_past_them_is_refused() {
+            for name in SegmentParams::NAMES {
+                let range = SegmentParams::range(name).unwrap();
+                for v in [range.min, range.max] {
+                    let mut p = SegmentParams::default();
+                    p.set(name, &v.to_string()).unwrap_or_else(|e| panic!("{e}"));
+                    runs_with(&p);
+                }
+                let below = if range.unit == ParamUnit::Count { range.min - 1.0 } else { range.min - 1e-3 };
+                for v in [below, range.max * 1.01 + 1.0] {
+                    let mut p = SegmentParams::default();
+                    let err = p.set(name, &v.to_string()).unwrap_err();
+                    assert!(err.starts_with(&format!("{name}: ")), "{err}");
+                    assert_eq!(p, SegmentParams::default(), "a refused value changes nothing");
+                }
+            }
+        }
+
+        fn any_value() -> impl Strategy<Value = String> {
+            prop_oneof![
+                Just("0".to_string()),
+                Just("-1".to_string()),
+                Just("NaN".to_string()),
+                Just("inf".to_string()),
+                Just("-inf".to_string()),
+                Just("1e30".to_string()),
+                Just("18446744073709551616".to_string()),
+                Just(String::new()),
+                any::<f64>().prop_map(|v| v.to_string()),
+                (-10.0f64..2000.0).prop_map(|v| v.to_string()),
+                (0u64..5000).prop_map(|v| v.to_string()),
+                "\\PC{0,6}",
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 160, failure_persistence: None, ..ProptestConfig::default() })]
+
+            #[test]
+            fn any_value_of_any_parameter_is_refused_by_name_or_segments(
+                which in 0..SegmentParams::NAMES.len(),
+                value in any_value(),
+            ) {
+                let name = SegmentParams::NAMES[which];
+                let mut p = SegmentParams::default();
+                match p.set(name, &value) {
+                    Err(err) => {
+                        prop_assert!(err.starts_with(&format!("{name}: ")), "{}", err);
+                        prop_assert_eq!(p, SegmentParams::default());
+                    }
+                    Ok(()) => runs_with(&p),
+                }
+            }
+        }
     }
 
     #[test]

@@ -8,7 +8,7 @@ use super::{Action, Arm, GraspKind, Plan, Risk, Step, Task, check};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::scene::{ObjectId, Problem, Scene};
 use crate::support::{SupportConfig, analyse};
-use crate::synth::build::render_state;
+use crate::render::render_state;
 
 /// One change to a plan.
 #[derive(Debug, Clone, PartialEq)]

@@ -158,7 +158,7 @@ mod tests {
             240,
         );
         assert_eq!(first(&scene), Some(1));
-        let rest = crate::synth::build::render_state(
+        let rest = crate::render::render_state(
             &scene,
             &scene
                 .boxes()

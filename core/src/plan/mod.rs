@@ -12,6 +12,9 @@ pub mod planners;
 pub mod replenish;
 pub mod simulate;
 
+/// A step names its grasp by the grasp module's kind.
+pub use crate::grasp::GraspKind;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::Path;
@@ -70,18 +73,6 @@ impl Action {
             Action::Topple => "topple",
         }
     }
-}
-
-/// How the gripper takes the object.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GraspKind {
-    /// Fingers on the side faces, approaching from the front.
-    Front,
-    /// From above.
-    Top,
-    /// Fingers on the front and back faces, approaching from the side.
-    Side,
 }
 
 /// The predicted collapse score (paper 000 eq. 3) of one other object for a step.

@@ -13,7 +13,7 @@ use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::scene::{ObjectId, OrientedBox, Scene};
 use crate::sim::{PhysicsTwin, SimParams, motions, pull_path};
 use crate::support::{Cpg, SupportConfig, SupportGraph, analyse};
-use crate::synth::build::render_state;
+use crate::render::render_state;
 
 /// Tuning shared by the planners.
 #[derive(Debug, Clone, PartialEq)]

@@ -7,10 +7,16 @@
 //! change and before the submitter is answered. On start, plans that were running are marked
 //! `interrupted` (the cell's state after a crash is unknown, so a person must look before anything
 //! moves again) and accepted ones are queued again in submission order.
+//!
+//! Two locks: the state lock guards the records in memory and is never held across disk I/O, so
+//! status reads never wait for a write; the write lock orders the changes, each of which is
+//! decided, written to disk, and only then shown in memory. A change whose write fails is not
+//! shown: memory never claims what the disk does not hold.
 
 use std::collections::{HashMap, VecDeque};
+use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -127,7 +133,8 @@ impl Timing {
             Action::Place => self.place,
             Action::Push | Action::Topple => self.push,
         };
-        Duration::from_secs_f64((s * self.time_scale).max(0.0))
+        // try_from: a NaN or an overflowing product is no duration to wait, not a panic.
+        Duration::try_from_secs_f64((s * self.time_scale).max(0.0)).unwrap_or(Duration::ZERO)
     }
 }
 
@@ -136,6 +143,21 @@ pub struct KnownScene {
     pub name: String,
     pub sha256: String,
     pub scene: Arc<Scene>,
+}
+
+/// Where plan records go. The state folder on disk in a cell; the fault-injection tests put a
+/// writer in its place that fails (disk full, read-only folder) or panics on command.
+pub trait RecordWriter: Send + Sync {
+    fn write(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()>;
+}
+
+/// Atomic writes into the state folder, synced before they count as done.
+pub struct AtomicFiles;
+
+impl RecordWriter for AtomicFiles {
+    fn write(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        crate::io::write_atomic(path, bytes)
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -148,12 +170,19 @@ pub enum SubmitError {
     Store(std::io::Error),
 }
 
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum AbortError {
     #[error("no plan {0}")]
     NotFound(String),
     #[error("plan {id} has already {}", .status.name())]
     Finished { id: String, status: PlanStatus },
+    /// The abort is not on disk, so it did not happen: the plan goes on as before.
+    #[error("cannot record the abort of plan {id}: {source}")]
+    Store {
+        id: String,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -175,12 +204,39 @@ pub enum Submitted {
     Replayed(PlanRecord),
 }
 
+/// What the executor reports about itself (the API's health document).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Health {
+    pub plans: usize,
+    pub accepted: usize,
+    pub running: usize,
+    /// Times the worker thread failed (panicked) and was started again.
+    pub worker_restarts: u64,
+    /// What the last failure of the worker was.
+    pub last_fault: Option<String>,
+    /// The last write of a record that failed, while no later write has succeeded.
+    pub storage_error: Option<String>,
+}
+
+impl Health {
+    /// Whether the cell can be trusted with new plans: no write is failing. A worker restart
+    /// alone leaves it `ok`, since the worker was started again and the fault is reported.
+    pub fn is_ok(&self) -> bool {
+        self.storage_error.is_none()
+    }
+}
+
 struct State {
     plans: HashMap<String, PlanRecord>,
     by_key: HashMap<String, String>,
     queue: VecDeque<String>,
     next_seq: u64,
     shutdown: bool,
+    /// The plan the worker is on, so that a fault can be put on its record.
+    current: Option<String>,
+    worker_restarts: u64,
+    last_fault: Option<String>,
+    storage_error: Option<String>,
 }
 
 impl State {
@@ -201,8 +257,11 @@ impl State {
 
 struct Shared {
     state: Mutex<State>,
+    /// Held from deciding a change until it is on disk and in memory; never by a reader.
+    writes: Mutex<()>,
     wake: Condvar,
     dir: PathBuf,
+    writer: Box<dyn RecordWriter>,
     scenes: Vec<KnownScene>,
     timing: Timing,
     sim: SimulateOptions,
@@ -229,6 +288,39 @@ fn plans_dir(dir: &Path) -> PathBuf {
     dir.join("plans")
 }
 
+/// A panic's message, as far as it has one.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+fn read_records(dir: &Path) -> Result<Vec<PlanRecord>, OpenError> {
+    let dir_error = |source| OpenError::Dir {
+        dir: dir.to_path_buf(),
+        source,
+    };
+    let mut records = Vec::new();
+    for entry in std::fs::read_dir(plans_dir(dir)).map_err(dir_error)? {
+        let path = entry.map_err(dir_error)?.path();
+        if path.extension().is_none_or(|e| e != "json") {
+            continue; // temporaries of an interrupted write
+        }
+        let record_error = |message: String| OpenError::Record {
+            path: path.clone(),
+            message,
+        };
+        let text = std::fs::read(&path).map_err(|e| record_error(e.to_string()))?;
+        let record: PlanRecord =
+            serde_json::from_slice(&text).map_err(|e| record_error(e.to_string()))?;
+        records.push(record);
+    }
+    records.sort_by_key(|r| r.seq);
+    Ok(records)
+}
+
 impl Executor {
     /// Opens (or creates) the state folder and recovers its plans; `start` begins executing.
     pub fn open(
@@ -237,38 +329,22 @@ impl Executor {
         timing: Timing,
         sim: SimulateOptions,
     ) -> Result<Executor, OpenError> {
-        let plans = plans_dir(dir);
-        std::fs::create_dir_all(&plans).map_err(|source| OpenError::Dir {
+        Self::open_with_writer(dir, scenes, timing, sim, Box::new(AtomicFiles))
+    }
+
+    /// `open`, with records written through `writer`.
+    pub fn open_with_writer(
+        dir: &Path,
+        scenes: Vec<KnownScene>,
+        timing: Timing,
+        sim: SimulateOptions,
+        writer: Box<dyn RecordWriter>,
+    ) -> Result<Executor, OpenError> {
+        std::fs::create_dir_all(plans_dir(dir)).map_err(|source| OpenError::Dir {
             dir: dir.to_path_buf(),
             source,
         })?;
-        let mut records = Vec::new();
-        let entries = std::fs::read_dir(&plans).map_err(|source| OpenError::Dir {
-            dir: dir.to_path_buf(),
-            source,
-        })?;
-        for entry in entries {
-            let path = entry
-                .map_err(|source| OpenError::Dir {
-                    dir: dir.to_path_buf(),
-                    source,
-                })?
-                .path();
-            if path.extension().is_none_or(|e| e != "json") {
-                continue; // temporaries of an interrupted write
-            }
-            let text = std::fs::read(&path).map_err(|e| OpenError::Record {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-            let record: PlanRecord =
-                serde_json::from_slice(&text).map_err(|e| OpenError::Record {
-                    path: path.clone(),
-                    message: e.to_string(),
-                })?;
-            records.push(record);
-        }
-        records.sort_by_key(|r| r.seq);
+        let records = read_records(dir)?;
         let shared = Arc::new(Shared {
             state: Mutex::new(State {
                 plans: HashMap::new(),
@@ -276,47 +352,66 @@ impl Executor {
                 queue: VecDeque::new(),
                 next_seq: records.last().map_or(0, |r| r.seq + 1),
                 shutdown: false,
+                current: None,
+                worker_restarts: 0,
+                last_fault: None,
+                storage_error: None,
             }),
+            writes: Mutex::new(()),
             wake: Condvar::new(),
             dir: dir.to_path_buf(),
+            writer,
             scenes,
             timing,
             sim,
         });
-        {
-            let mut state = shared.state.lock().expect("executor lock");
-            for mut r in records {
-                match r.status {
-                    PlanStatus::Running => {
-                        r.status = PlanStatus::Interrupted;
-                        r.message = Some(format!(
-                            "the executor stopped during step {} of {}; steps 1 to {} were done; check the cell before planning again",
-                            r.steps_done + 1,
-                            r.steps,
-                            r.steps_done
-                        ));
-                        r.updated_at = now();
-                        shared.persist(&r).map_err(|e| OpenError::Record {
-                            path: plans_dir(dir).join(format!("{}.json", r.id)),
-                            message: e.to_string(),
-                        })?;
-                    }
-                    PlanStatus::Accepted => state.queue.push_back(r.id.clone()),
-                    _ => {}
-                }
-                state.by_key.insert(r.idempotency_key.clone(), r.id.clone());
-                state.plans.insert(r.id.clone(), r);
+        // Recovered changes are written before the records are shown (persist takes the
+        // state lock itself).
+        let mut records = records;
+        for r in &mut records {
+            if r.status == PlanStatus::Running {
+                r.status = PlanStatus::Interrupted;
+                r.message = Some(format!(
+                    "the executor stopped during step {} of {}; steps 1 to {} were done; check the cell before planning again",
+                    r.steps_done + 1,
+                    r.steps,
+                    r.steps_done
+                ));
+                r.updated_at = now();
+                shared.persist(r).map_err(|e| OpenError::Record {
+                    path: plans_dir(dir).join(format!("{}.json", r.id)),
+                    message: e.to_string(),
+                })?;
             }
         }
+        let mut state = shared.lock();
+        for r in records {
+            if r.status == PlanStatus::Accepted {
+                state.queue.push_back(r.id.clone());
+            }
+            state.by_key.insert(r.idempotency_key.clone(), r.id.clone());
+            state.plans.insert(r.id.clone(), r);
+        }
+        drop(state);
         Ok(Executor { shared })
     }
 
-    /// Starts the thread that executes queued plans, one at a time.
+    /// Starts the thread that executes queued plans, one at a time. A panic during a plan fails
+    /// that plan (recorded as such), is counted in `health`, and the worker goes on with the
+    /// next plan.
     pub fn start(&self) -> std::thread::JoinHandle<()> {
         let me = self.clone();
         std::thread::Builder::new()
             .name("executor".into())
-            .spawn(move || me.work())
+            .spawn(move || {
+                while let Err(panic) = std::panic::catch_unwind(AssertUnwindSafe(|| me.work())) {
+                    let message = panic_message(panic.as_ref());
+                    // Recording the fault writes to disk too, and may fail the same way.
+                    if std::panic::catch_unwind(AssertUnwindSafe(|| me.fault(&message))).is_err() {
+                        tracing::error!("cannot record the worker's failure: {message}");
+                    }
+                }
+            })
             .expect("can spawn the executor thread")
     }
 
@@ -337,15 +432,19 @@ impl Executor {
             return earlier;
         }
         let (plan, _) = self.check(&envelope)?;
-        let mut state = self.shared.lock();
+        let _writing = self.shared.write_lock();
         // Another request with the key may have won while the plan was checked.
-        if let Some(earlier) = state.earlier(key, &envelope_sha256) {
-            return earlier;
-        }
+        let seq = {
+            let state = self.shared.lock();
+            if let Some(earlier) = state.earlier(key, &envelope_sha256) {
+                return earlier;
+            }
+            state.next_seq
+        };
         let t = now();
         let record = PlanRecord {
             id: uuid::Uuid::new_v4().to_string(),
-            seq: state.next_seq,
+            seq,
             idempotency_key: key.to_string(),
             envelope_sha256,
             envelope,
@@ -360,6 +459,7 @@ impl Executor {
         };
         // On disk before anyone hears of it.
         self.shared.persist(&record).map_err(SubmitError::Store)?;
+        let mut state = self.shared.lock();
         state.next_seq += 1;
         state.by_key.insert(key.to_string(), record.id.clone());
         state.plans.insert(record.id.clone(), record.clone());
@@ -405,12 +505,27 @@ impl Executor {
         all
     }
 
+    /// Counts and faults, without copying any record.
+    pub fn health(&self) -> Health {
+        let state = self.shared.lock();
+        let count = |s: PlanStatus| state.plans.values().filter(|p| p.status == s).count();
+        Health {
+            plans: state.plans.len(),
+            accepted: count(PlanStatus::Accepted),
+            running: count(PlanStatus::Running),
+            worker_restarts: state.worker_restarts,
+            last_fault: state.last_fault.clone(),
+            storage_error: state.storage_error.clone(),
+        }
+    }
+
     /// Aborts a plan: at once if it has not started, after the current step if it is running.
+    /// The abort counts only once it is on disk (a lost abort could let the plan run after a
+    /// crash); when that write fails nothing changes and the caller hears why.
     pub fn abort(&self, id: &str) -> Result<PlanRecord, AbortError> {
-        let mut state = self.shared.lock();
-        let record = state
-            .plans
-            .get_mut(id)
+        let _writing = self.shared.write_lock();
+        let mut record = self
+            .get(id)
             .ok_or_else(|| AbortError::NotFound(id.to_string()))?;
         if record.status.is_final() {
             return Err(AbortError::Finished {
@@ -424,11 +539,14 @@ impl Executor {
             record.message = Some("aborted before it started".into());
         }
         record.updated_at = now();
-        let record = record.clone();
-        // An abort that is not on disk could be lost in a crash and the plan run after all.
-        if let Err(e) = self.shared.persist(&record) {
-            tracing::error!("cannot record the abort of {id}: {e}");
-        }
+        self.shared
+            .persist(&record)
+            .map_err(|source| AbortError::Store {
+                id: id.to_string(),
+                source,
+            })?;
+        let mut state = self.shared.lock();
+        state.plans.insert(id.to_string(), record.clone());
         state.queue.retain(|q| q != id);
         drop(state);
         self.shared.wake.notify_all();
@@ -444,30 +562,96 @@ impl Executor {
                         return;
                     }
                     if let Some(id) = state.queue.pop_front() {
+                        state.current = Some(id.clone());
                         break id;
                     }
-                    state = self.shared.wake.wait(state).expect("executor lock");
+                    state = self
+                        .shared
+                        .wake
+                        .wait(state)
+                        .unwrap_or_else(PoisonError::into_inner);
                 }
             };
             self.run(&id);
+            self.shared.lock().current = None;
         }
     }
 
-    /// Updates a plan's record in memory and on disk.
-    fn update(&self, id: &str, change: impl FnOnce(&mut PlanRecord)) -> Option<PlanRecord> {
-        let mut state = self.shared.lock();
-        let record = state.plans.get_mut(id)?;
-        change(record);
-        record.updated_at = now();
-        let record = record.clone();
-        if let Err(e) = self.shared.persist(&record) {
-            tracing::error!("cannot record plan {id}: {e}");
+    /// After a panic of the worker: the plan it was on fails (it may have stopped mid-step, so
+    /// a person must look), and the fault is counted for `health`.
+    fn fault(&self, message: &str) {
+        tracing::error!("the executor's worker failed and starts again: {message}");
+        let current = {
+            let mut state = self.shared.lock();
+            state.worker_restarts += 1;
+            state.last_fault = Some(message.to_string());
+            state.current.take()
+        };
+        if let Some(id) = current {
+            self.update_if(
+                &id,
+                |r| !r.status.is_final(),
+                |r| {
+                    r.status = PlanStatus::Failed;
+                    r.message = Some(format!(
+                        "the executor failed during step {} of {} ({message}); check the cell before planning again",
+                        r.steps_done + 1,
+                        r.steps
+                    ));
+                },
+            );
         }
-        Some(record)
+    }
+
+    /// Changes a plan's record on disk, then in memory; true when the disk took it.
+    fn update(&self, id: &str, change: impl FnOnce(&mut PlanRecord)) -> bool {
+        self.update_if(id, |_| true, change)
+    }
+
+    /// `update` when the record as it now is `applies`, decided under the write lock so that no
+    /// other change (an abort) comes between the look and the write; false when it did not
+    /// apply.
+    ///
+    /// When the write fails the plan cannot go on unrecorded: its record in memory is marked
+    /// failed (on disk it stays as last written, and a restart reports it interrupted if it
+    /// was running), and `health` reports the storage error until a write succeeds.
+    fn update_if(
+        &self,
+        id: &str,
+        applies: impl FnOnce(&PlanRecord) -> bool,
+        change: impl FnOnce(&mut PlanRecord),
+    ) -> bool {
+        let _writing = self.shared.write_lock();
+        let Some(mut record) = self.get(id) else {
+            return false;
+        };
+        if !applies(&record) {
+            return false;
+        }
+        change(&mut record);
+        record.updated_at = now();
+        let written = self.shared.persist(&record);
+        if let Err(e) = &written {
+            tracing::error!("cannot record plan {id}: {e}");
+            record.status = PlanStatus::Failed;
+            record.message = Some(format!(
+                "stopped: the state folder refused the plan's record ({e}); check the cell and the disk"
+            ));
+        }
+        self.shared.lock().plans.insert(id.to_string(), record);
+        written.is_ok()
     }
 
     fn run(&self, id: &str) {
-        let Some(record) = self.update(id, |r| r.status = PlanStatus::Running) else {
+        // A plan aborted between leaving the queue and this point is not started.
+        if !self.update_if(
+            id,
+            |r| r.status == PlanStatus::Accepted,
+            |r| r.status = PlanStatus::Running,
+        ) {
+            return;
+        }
+        let Some(record) = self.get(id) else {
             return;
         };
         let checked = self.check(&record.envelope);
@@ -531,24 +715,25 @@ impl Executor {
                 started_at,
                 finished_at: now(),
             };
-            let fell = progress.moved.clone();
-            self.update(id, |r| {
+            let fell: Vec<String> = progress
+                .moved
+                .iter()
+                .map(|m| format!("object {} moved {:.0} mm", m.object, m.mm))
+                .collect();
+            // The step and, when something fell, the stop go to disk as one write.
+            let recorded = self.update(id, |r| {
                 r.progress.push(progress);
                 r.steps_done = index + 1;
-            });
-            if !fell.is_empty() {
-                let what: Vec<String> = fell
-                    .iter()
-                    .map(|m| format!("object {} moved {:.0} mm", m.object, m.mm))
-                    .collect();
-                self.update(id, |r| {
+                if !fell.is_empty() {
                     r.status = PlanStatus::Failed;
                     r.message = Some(format!(
                         "stopped after step {}: {} (an object fell, paper 000 Algorithm 1)",
                         index + 1,
-                        what.join(", ")
+                        fell.join(", ")
                     ));
-                });
+                }
+            });
+            if !recorded || !fell.is_empty() {
                 return;
             }
         }
@@ -601,21 +786,31 @@ impl Executor {
                 .shared
                 .wake
                 .wait_timeout(state, left)
-                .expect("executor lock")
+                .unwrap_or_else(PoisonError::into_inner)
                 .0;
         }
     }
 }
 
 impl Shared {
+    /// The records in memory. A panic elsewhere cannot leave them half-changed (every change
+    /// replaces a whole record), so a poisoned lock is taken as it is.
     fn lock(&self) -> MutexGuard<'_, State> {
-        self.state.lock().expect("executor lock")
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
+    fn write_lock(&self) -> MutexGuard<'_, ()> {
+        self.writes.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Writes a record; called with the write lock held and the state lock free. Keeps
+    /// `storage_error` current for `health`.
     fn persist(&self, record: &PlanRecord) -> std::io::Result<()> {
         let path = plans_dir(&self.dir).join(format!("{}.json", record.id));
         let text = serde_json::to_vec_pretty(record).expect("a record serialises");
-        crate::io::write_atomic(&path, &text)
+        let written = self.writer.write(&path, &text);
+        self.lock().storage_error = written.as_ref().err().map(|e| e.to_string());
+        written
     }
 }
 
@@ -626,8 +821,12 @@ mod tests {
     use crate::robot::envelope::SceneIdentity;
 
     fn cell(dir: &Path, time_scale: f64) -> Executor {
+        cell_writing(dir, time_scale, Box::new(AtomicFiles))
+    }
+
+    fn cell_writing(dir: &Path, time_scale: f64, writer: Box<dyn RecordWriter>) -> Executor {
         let scene = Arc::new(crate::testing::column(64, 48));
-        Executor::open(
+        Executor::open_with_writer(
             dir,
             vec![KnownScene {
                 name: "column".into(),
@@ -639,8 +838,71 @@ mod tests {
                 ..Timing::default()
             },
             SimulateOptions::default(),
+            writer,
         )
         .unwrap()
+    }
+
+    /// What the faulty disk does to the next writes.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Fault {
+        None,
+        /// ENOSPC on every write.
+        Full,
+        /// The folder went read-only.
+        ReadOnly,
+        /// Writes from this one on (counting from 1) fail as a full disk would.
+        FullFrom(usize),
+        /// This write (counting from 1) panics, as a bug in the write path would.
+        PanicAt(usize),
+    }
+
+    /// Atomic files, but for the fault it is told to inject.
+    #[derive(Clone)]
+    struct FaultyDisk {
+        fault: Arc<Mutex<Fault>>,
+        writes: Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl FaultyDisk {
+        fn new(fault: Fault) -> Self {
+            FaultyDisk {
+                fault: Arc::new(Mutex::new(fault)),
+                writes: Default::default(),
+            }
+        }
+
+        fn set(&self, fault: Fault) {
+            *self.fault.lock().unwrap() = fault;
+        }
+    }
+
+    impl RecordWriter for FaultyDisk {
+        fn write(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+            use std::io::{Error, ErrorKind};
+            let n = self.writes.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            let fault = *self.fault.lock().unwrap();
+            match fault {
+                Fault::Full => Err(Error::from(ErrorKind::StorageFull)),
+                Fault::ReadOnly => Err(Error::from(ErrorKind::ReadOnlyFilesystem)),
+                Fault::FullFrom(k) if n >= k => Err(Error::from(ErrorKind::StorageFull)),
+                Fault::PanicAt(k) if n == k => panic!("injected fault in write {n}"),
+                _ => crate::io::write_atomic(path, bytes),
+            }
+        }
+    }
+
+    fn files(dir: &Path) -> usize {
+        std::fs::read_dir(plans_dir(dir))
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .extension()
+                    .is_some_and(|x| x == "json")
+            })
+            .count()
     }
 
     fn envelope(steps: &[(Action, ObjectId)]) -> Vec<u8> {
@@ -815,5 +1077,103 @@ mod tests {
             second.submit("a", &envelope(&TOP_DOWN)).unwrap(),
             Submitted::Replayed(p) if p.id == running.id
         ));
+    }
+
+    #[test]
+    fn a_submission_the_disk_refuses_is_neither_queued_nor_shown_and_a_retry_goes_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let disk = FaultyDisk::new(Fault::Full);
+        let ex = cell_writing(dir.path(), 0.0, Box::new(disk.clone()));
+        let body = envelope(&TOP_DOWN);
+        let err = ex.submit("k", &body).unwrap_err();
+        assert!(matches!(err, SubmitError::Store(_)), "{err}");
+        assert!(ex.list().is_empty(), "nothing in memory that is not on disk");
+        assert_eq!(files(dir.path()), 0);
+        let health = ex.health();
+        assert!(!health.is_ok() && health.storage_error.is_some(), "{health:?}");
+        disk.set(Fault::ReadOnly);
+        assert!(matches!(ex.submit("k", &body), Err(SubmitError::Store(_))));
+        // The disk is back: the retry under the same key creates the plan once, and it runs.
+        disk.set(Fault::None);
+        ex.start();
+        let Submitted::Created(r) = ex.submit("k", &body).unwrap() else {
+            panic!("the refused submissions made nothing the key maps to");
+        };
+        assert!(ex.health().is_ok());
+        assert_eq!(wait_final(&ex, &r.id).status, PlanStatus::Succeeded);
+        assert_eq!(files(dir.path()), 1);
+    }
+
+    #[test]
+    fn an_abort_the_disk_refuses_changes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let disk = FaultyDisk::new(Fault::None);
+        let ex = cell_writing(dir.path(), 0.0, Box::new(disk.clone()));
+        let Submitted::Created(r) = ex.submit("k", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        disk.set(Fault::ReadOnly);
+        let err = ex.abort(&r.id).unwrap_err();
+        assert!(matches!(err, AbortError::Store { .. }), "{err}");
+        let now = ex.get(&r.id).unwrap();
+        assert_eq!((now.status, now.abort_requested), (PlanStatus::Accepted, false));
+        // Not aborted, so still queued: it runs once the disk is back.
+        disk.set(Fault::None);
+        ex.start();
+        assert_eq!(wait_final(&ex, &r.id).status, PlanStatus::Succeeded);
+        // And what memory said all along is what a restart reads.
+        ex.shutdown();
+        assert_eq!(cell(dir.path(), 0.0).get(&r.id), ex.get(&r.id));
+    }
+
+    #[test]
+    fn a_step_the_disk_refuses_stops_the_plan_and_a_restart_calls_it_interrupted() {
+        let dir = tempfile::tempdir().unwrap();
+        // Write 1 is the submission, 2 the start, 3 the first step's record.
+        let disk = FaultyDisk::new(Fault::FullFrom(3));
+        let ex = cell_writing(dir.path(), 0.0, Box::new(disk.clone()));
+        ex.start();
+        let Submitted::Created(r) = ex.submit("k", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        let stopped = wait_final(&ex, &r.id);
+        assert_eq!(stopped.status, PlanStatus::Failed);
+        assert!(stopped.message.as_deref().unwrap().contains("refused"), "{stopped:?}");
+        assert_eq!(stopped.steps_done, 1, "the second step never ran");
+        assert!(ex.health().storage_error.is_some());
+        ex.shutdown();
+        let again = cell(dir.path(), 0.0);
+        again.start();
+        let r = again.get(&r.id).unwrap();
+        assert_eq!(r.status, PlanStatus::Interrupted, "{r:?}");
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(again.get(&r.id).unwrap().steps_done, 0, "and not run again");
+    }
+
+    #[test]
+    fn a_panicking_worker_fails_its_plan_is_reported_and_runs_the_next() {
+        let dir = tempfile::tempdir().unwrap();
+        // Write 3 is the first step's record of the first plan.
+        let disk = FaultyDisk::new(Fault::PanicAt(3));
+        let ex = cell_writing(dir.path(), 0.0, Box::new(disk));
+        let Submitted::Created(first) = ex.submit("a", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        let Submitted::Created(second) = ex.submit("b", &envelope(&TOP_DOWN)).unwrap() else {
+            panic!()
+        };
+        ex.start();
+        let failed = wait_final(&ex, &first.id);
+        assert_eq!(failed.status, PlanStatus::Failed);
+        assert!(failed.message.as_deref().unwrap().contains("injected fault"), "{failed:?}");
+        assert_eq!(wait_final(&ex, &second.id).status, PlanStatus::Succeeded);
+        let health = ex.health();
+        assert_eq!(health.worker_restarts, 1);
+        assert!(health.last_fault.unwrap().contains("injected fault"));
+        // Nothing was left poisoned: every call still answers.
+        assert!(ex.abort(&first.id).is_err());
+        assert_eq!(ex.list().len(), 2);
+        ex.shutdown();
+        assert_eq!(cell(dir.path(), 0.0).get(&first.id).unwrap().status, PlanStatus::Failed);
     }
 }

@@ -113,14 +113,20 @@ pub fn axes_square_to(normal: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (u, normal.cross(&u))
 }
 
-/// Whether a point lies inside or on a convex polygon given counter-clockwise.
-pub fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>) -> bool {
+/// Whether a point lies inside a counter-clockwise convex polygon, or outside it by no more
+/// than `slack` (in the polygon's units). A polygon of fewer than three points has no inside.
+pub fn in_convex(hull: &[Point2<f64>], p: &Point2<f64>, slack: f64) -> bool {
     hull.len() >= 3
         && (0..hull.len()).all(|k| {
             let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
-            (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) >= -1e-9
+            let edge = b - a;
+            // Signed distance of p to the left of the edge a -> b.
+            (edge.x * (p.y - a.y) - edge.y * (p.x - a.x)) / edge.norm() >= -slack
         })
 }
+
+/// The slack for points that should count as on a polygon's edge despite rounding.
+pub const ON_EDGE: f64 = 1e-9;
 
 /// Convex hull in counter-clockwise order (Andrew's monotone chain); collinear points dropped.
 pub fn convex_hull(mut pts: Vec<Point2<f64>>) -> Vec<Point2<f64>> {

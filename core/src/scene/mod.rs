@@ -4,6 +4,7 @@
 //! (origin at the front-left corner of the shelf floor, x right, y into the shelf, z up). The scene
 //! folder on disk speaks millimetres and degrees; [`format`] converts at that one boundary.
 
+mod arrangement;
 mod camera;
 pub mod format;
 mod geometry;
@@ -13,10 +14,11 @@ use std::collections::BTreeMap;
 use chrono::{DateTime, Utc};
 use image::{ImageBuffer, Luma};
 
+pub use arrangement::{ArrangementClass, classify};
 pub use camera::{Camera, Intrinsics};
 pub use format::{Problem, SceneError, load, save};
 pub use geometry::{
-    OrientedBox, axes_square_to, convex_hull, euler_xyz_degrees, in_convex,
+    OrientedBox, axes_square_to, convex_hull, euler_xyz_degrees, in_convex, ON_EDGE,
     rotation_from_euler_xyz_degrees,
 };
 

@@ -572,6 +572,21 @@ mod tests {
                 }
             }
         }
+        // Pulling the column's bottom box brings both above it down, and pulling the top one
+        // moves nothing: a network that paints nothing, or everything, fails here.
+        let painted = |p: &Prediction, id: ObjectId| {
+            let (mut hot, mut all) = (0usize, 0usize);
+            for (h, m) in p.heatmap.pixels().zip(scene.masks.pixels()) {
+                if m.0[0] == id {
+                    all += 1;
+                    hot += usize::from(h.0[0] > 0.5);
+                }
+            }
+            hot as f64 / all as f64
+        };
+        let pulling = |id: ObjectId| all.iter().find(|p| p.target == id).unwrap();
+        assert!(painted(pulling(1), 2) > 0.5 && painted(pulling(1), 3) > 0.5);
+        assert!(painted(pulling(3), 1) < 0.1 && painted(pulling(3), 2) < 0.1);
         // One target alone gives the batch's map.
         assert_eq!(model.predict(&scene, 1).unwrap(), all[0].heatmap);
         assert_eq!(

@@ -25,7 +25,7 @@ use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::plan::planners::PlannerConfig;
 use crate::plan::{Action, Arm, Plan, Risk, Step, Task};
 use crate::scene::{ObjectId, OrientedBox, Scene};
-use crate::synth::build::render_state;
+use crate::render::render_state;
 
 /// The new object and the gripper, in the front-view millimetres of the candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]
