@@ -75,6 +75,11 @@ pub fn count() -> impl TypedValueParser<Value = usize> {
     RangedU64ValueParser::<usize>::new().range(1..=100_000_000)
 }
 
+/// Objects in a generated scene: as many as its shelf holds visibly.
+pub fn objects() -> impl TypedValueParser<Value = usize> {
+    RangedU64ValueParser::<usize>::new().range(1..=cairn_core::synth::generate::MAX_OBJECTS as u64)
+}
+
 /// Concurrent clients or threads: one to a thousand.
 pub fn clients() -> impl TypedValueParser<Value = usize> {
     RangedU64ValueParser::<usize>::new().range(1..=1000)
@@ -96,7 +101,7 @@ pub fn odd_count(text: &str) -> Result<usize, String> {
         .trim()
         .parse()
         .map_err(|_| format!("'{text}' is not a whole number"))?;
-    if runs % 2 == 0 || runs > 1001 {
+    if runs.is_multiple_of(2) || runs > 1001 {
         return Err(format!("{runs} is not an odd number from 1 to 1001"));
     }
     Ok(runs)
@@ -111,7 +116,10 @@ mod tests {
         for bad in ["NaN", "nan", "inf", "-inf", "", "x", "1e400", "-1", "10001"] {
             assert!(millimetres(bad).is_err(), "{bad} accepted");
         }
-        assert!(millimetres("0").is_err(), "a zero length divides by zero downstream");
+        assert!(
+            millimetres("0").is_err(),
+            "a zero length divides by zero downstream"
+        );
         assert_eq!(millimetres_or_zero("0"), Ok(0.0));
         assert_eq!(millimetres(" 12.5 "), Ok(12.5));
         assert_eq!(fraction("1"), Ok(1.0));

@@ -213,7 +213,11 @@ mod tests {
 
     /// Each leaf command's path from the root (`["bench", "robot"]`) and its clap definition.
     fn leaves() -> Vec<(Vec<String>, clap::Command)> {
-        fn walk(path: Vec<String>, cmd: &clap::Command, out: &mut Vec<(Vec<String>, clap::Command)>) {
+        fn walk(
+            path: Vec<String>,
+            cmd: &clap::Command,
+            out: &mut Vec<(Vec<String>, clap::Command)>,
+        ) {
             if cmd.has_subcommands() {
                 // clap's own `help` command answers with text, not a parse.
                 for sub in cmd.get_subcommands().filter(|s| s.get_name() != "help") {
@@ -237,45 +241,94 @@ mod tests {
             && !matches!(arg.get_id().as_str(), "help" | "version")
     }
 
-    /// Whether `arg` alone takes `value`.
+    /// Whether `arg`'s value parser takes `value`.
     fn accepts(arg: &Arg, value: &str) -> bool {
-        let alone = clap::Command::new("alone")
-            .no_binary_name(true)
-            .arg(arg.clone().required(true));
-        let argv = match arg.get_long() {
-            Some(long) => vec![format!("--{long}"), value.to_owned()],
-            None => vec![value.to_owned()],
-        };
-        alone.try_get_matches_from(argv).is_ok()
+        let alone = clap::Command::new("alone").no_binary_name(true).arg(
+            Arg::new("value")
+                .required(true)
+                .value_parser(arg.get_value_parser().clone()),
+        );
+        alone.try_get_matches_from([value]).is_ok()
     }
 
-    /// The command's path and a valid value for each required argument but `except`.
+    /// A value `arg` takes, from a few that cover Cairn's kinds of argument.
+    fn sample_value(path: &[String], arg: &Arg) -> String {
+        let mut candidates = ["x", "1", "60x120", "0/1", "shelved"]
+            .map(String::from)
+            .to_vec();
+        candidates.extend(
+            arg.get_possible_values()
+                .first()
+                .map(|v| v.get_name().to_owned()),
+        );
+        candidates
+            .into_iter()
+            .find(|v| accepts(arg, v))
+            .unwrap_or_else(|| panic!("no sample value for {path:?} {}", arg.get_id()))
+    }
+
+    fn push_arg(argv: &mut Vec<String>, arg: &Arg, value: String) {
+        if let Some(long) = arg.get_long() {
+            argv.push(format!("--{long}"));
+        }
+        argv.push(value);
+    }
+
+    /// The command's path and a valid value for each required argument but `except`, and for
+    /// each that the parse then says is missing (`--out` unless `--connect`).
     fn base_argv(path: &[String], cmd: &clap::Command, except: &Arg) -> Vec<String> {
         let mut argv = vec!["cairn".to_owned()];
         argv.extend(path.iter().cloned());
-        for arg in cmd.get_arguments().filter(|a| a.is_required_set() && a.get_id() != except.get_id()) {
-            let mut candidates = vec!["x".to_owned(), "1".to_owned(), "60x120".to_owned(), "0/1".to_owned()];
-            candidates.extend(arg.get_possible_values().first().map(|v| v.get_name().to_owned()));
-            let value = candidates
-                .into_iter()
-                .find(|v| accepts(arg, v))
-                .unwrap_or_else(|| panic!("no sample value for {path:?} {}", arg.get_id()));
-            if let Some(long) = arg.get_long() {
-                argv.push(format!("--{long}"));
+        for arg in cmd
+            .get_arguments()
+            .filter(|a| a.is_required_set() && a.get_id() != except.get_id())
+        {
+            push_arg(&mut argv, arg, sample_value(path, arg));
+        }
+        for _ in 0..4 {
+            let Err(e) = Cli::try_parse_from(&argv) else {
+                break;
+            };
+            if e.kind() != clap::error::ErrorKind::MissingRequiredArgument {
+                break;
             }
-            argv.push(value);
+            let Some(clap::error::ContextValue::Strings(missing)) =
+                e.get(clap::error::ContextKind::InvalidArg)
+            else {
+                break;
+            };
+            for name in missing.clone() {
+                let long = name
+                    .split_whitespace()
+                    .next()
+                    .unwrap_or("")
+                    .trim_start_matches('-');
+                if let Some(arg) = cmd
+                    .get_arguments()
+                    .find(|a| a.get_long() == Some(long) && a.get_id() != except.get_id())
+                {
+                    push_arg(&mut argv, arg, sample_value(path, arg));
+                }
+            }
         }
         argv
     }
 
-    fn parse_with(path: &[String], cmd: &clap::Command, arg: &Arg, value: &str) -> Result<(), String> {
+    fn parse_with(
+        path: &[String],
+        cmd: &clap::Command,
+        arg: &Arg,
+        value: &str,
+    ) -> Result<(), String> {
         let mut argv = base_argv(path, cmd, arg);
         if let Some(long) = arg.get_long() {
             argv.push(format!("--{long}={value}"));
         } else {
             argv.push(value.to_owned());
         }
-        Cli::try_parse_from(&argv).map(|_| ()).map_err(|e| e.to_string())
+        Cli::try_parse_from(&argv)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     }
 
     fn is_float(arg: &Arg) -> bool {
@@ -285,9 +338,13 @@ mod tests {
 
     fn is_integer(arg: &Arg) -> bool {
         let id = arg.get_value_parser().type_id();
-        [TypeId::of::<usize>(), TypeId::of::<u32>(), TypeId::of::<u64>()]
-            .iter()
-            .any(|t| id == *t)
+        [
+            TypeId::of::<usize>(),
+            TypeId::of::<u32>(),
+            TypeId::of::<u64>(),
+        ]
+        .iter()
+        .any(|t| id == *t)
     }
 
     #[test]
@@ -307,7 +364,15 @@ mod tests {
         for (path, cmd) in leaves() {
             for arg in cmd.get_arguments().filter(|a| takes_value(a)) {
                 let name = arg.get_long().map(|l| format!("--{l}")).unwrap_or_default();
-                let mut hostile = vec!["NaN", "inf", "-inf", "-1", "", "1e400", "18446744073709551616"];
+                let mut hostile = vec![
+                    "NaN",
+                    "inf",
+                    "-inf",
+                    "-1",
+                    "",
+                    "1e400",
+                    "18446744073709551616",
+                ];
                 if is_float(arg) {
                     hostile.extend(["1e308", "-1e308", "nanxnan", "1e308x1e308", "-5x10", "0x0"]);
                 } else if is_integer(arg) {

@@ -58,7 +58,7 @@ pub struct GenerateArgs {
     #[arg(long)]
     arrangement: Arrangement,
     /// Number of objects (the papers use 5 to 10).
-    #[arg(long, value_parser = crate::args::count())]
+    #[arg(long, value_parser = crate::args::objects())]
     objects: usize,
     #[arg(long)]
     seed: u64,

@@ -98,7 +98,11 @@ fn every_module_uses_only_the_modules_below_it() {
             }
         }
     }
-    assert!(against.is_empty(), "imports against the flow:\n{}", against.join("\n"));
+    assert!(
+        against.is_empty(),
+        "imports against the flow:\n{}",
+        against.join("\n")
+    );
 }
 
 #[test]

@@ -7,6 +7,8 @@
 pub mod collapse;
 pub mod grasp;
 pub mod io;
+#[cfg(test)]
+mod layers;
 pub mod perception;
 pub mod plan;
 pub mod render;
@@ -19,5 +21,3 @@ pub mod synth;
 mod testing;
 #[cfg(test)]
 mod untrusted_input;
-#[cfg(test)]
-mod layers;

@@ -13,8 +13,8 @@ use rand_distr::{Distribution, Normal};
 use std::collections::BTreeMap;
 
 use crate::scene::{
-    Camera, DepthImage, LabelImage, Object, ObjectId, OrientedBox, PixelBox, RgbImage, Scene, Shelf,
-    mask_boxes,
+    Camera, DepthImage, LabelImage, Object, ObjectId, OrientedBox, PixelBox, RgbImage, Scene,
+    Shelf, mask_boxes,
 };
 
 /// Barycentric tolerance for pixels on a triangle's edge.
@@ -625,15 +625,12 @@ pub fn render_state(template: &Scene, boxes: &[(ObjectId, OrientedBox)]) -> Scen
             placed.get(&o.id).map(|b| Object {
                 id: o.id,
                 label: o.label.clone(),
-                bbox: bboxes
-                    .get(&o.id)
-                    .copied()
-                    .unwrap_or(PixelBox {
-                        x: 0,
-                        y: 0,
-                        width: 0,
-                        height: 0,
-                    }),
+                bbox: bboxes.get(&o.id).copied().unwrap_or(PixelBox {
+                    x: 0,
+                    y: 0,
+                    width: 0,
+                    height: 0,
+                }),
                 box3d: Some(*b),
             })
         })

@@ -200,8 +200,11 @@ fn eight_bit_depth_with_a_range_imports() {
         "--out",
         out.to_str().unwrap(),
     ]);
+    // The 16-bit frame gives all seven boxes; 255 levels over 400 mm (1.6 mm a step) may join
+    // two that step apart by less.
     let found = inspect(&out);
-    assert!(!found["objects"].as_array().unwrap().is_empty(), "{found}");
+    let n = found["objects"].as_array().unwrap().len();
+    assert!((6..=7).contains(&n), "{n} objects: {found}");
 }
 
 #[test]
@@ -216,8 +219,8 @@ fn segmentation_parameters_are_set_on_the_command_line() {
         let doc: serde_json::Value = serde_json::from_str(&cairn_ok(&args)).unwrap();
         doc["objects"].as_array().unwrap().len()
     };
-    let found = objects(&[]);
-    assert!(found >= 2, "{found}");
+    // Every box of the scene, from depth alone.
+    assert_eq!(objects(&[]), 7);
     // Objects smaller than the whole frame are dropped: nothing is left.
     assert_eq!(objects(&["--set", "min_object=400000"]), 0);
     let err = cairn_err(&["import", &depth, "--out", o, "--set", "smoothnes=15"]);

@@ -104,7 +104,7 @@ fn a_bad_plan_file_names_its_field() {
 }
 
 #[test]
-fn bench_planners_reports_every_planner() {
+fn bench_planners_counts_every_scene_once_and_solves_the_easy_one() {
     let out = cairn_ok(&[
         "bench", "planners", "--scenes", "3", "--seed", "7", "--json",
     ]);
@@ -132,10 +132,62 @@ fn bench_planners_reports_every_planner() {
             "replenish unchecked",
         ]
     );
+    let planner = |name: &str| {
+        v["planners"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .unwrap()
+            .clone()
+    };
+    let count = |p: &Value, key: &str| p[key].as_u64().unwrap();
     for p in v["planners"].as_array().unwrap() {
+        // Every scene is counted once, under its arrangement, and every plan made under one
+        // variant of the planner.
+        let by_arrangement = p["by_arrangement"].as_array().unwrap();
+        let sum = |key: &str| by_arrangement.iter().map(|a| count(a, key)).sum::<u64>();
+        assert_eq!(sum("scenes"), 3, "{p}");
+        assert_eq!(sum("successes"), count(p, "successes"), "{p}");
+        let planned: u64 = p["variants"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|n| n.as_u64().unwrap())
+            .sum();
+        assert_eq!(planned + count(p, "no_plan"), 3, "{p}");
         let rate = p["success_rate"].as_f64().unwrap();
-        assert!((0.0..=1.0).contains(&rate));
-        assert!(p["mean_steps"].as_f64().unwrap() >= 0.0);
+        assert!(
+            (rate - count(p, "successes") as f64 / 3.0).abs() < 1e-3,
+            "{p}"
+        );
+    }
+    // Single-step always plans, one pull; height order always plans, every object.
+    let single = planner("single-step");
+    assert_eq!(
+        (count(&single, "no_plan"), single["mean_steps"].as_f64()),
+        (0, Some(1.0)),
+        "{single}"
+    );
+    let height = planner("clear height-order");
+    assert_eq!(count(&height, "no_plan"), 0, "{height}");
+    assert!(height["mean_steps"].as_f64().unwrap() >= 3.0, "{height}");
+    // Seed 7's shelved scene has nothing resting on anything: pulling the target straight
+    // out, clearing top down and placing beside it all succeed there.
+    for name in [
+        "single-step",
+        "multi-step",
+        "clear height-order",
+        "replenish",
+    ] {
+        let p = planner(name);
+        let shelved = p["by_arrangement"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["arrangement"] == "shelved")
+            .unwrap();
+        assert_eq!(shelved["successes"], 1, "{p}");
     }
 }
 

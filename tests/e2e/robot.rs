@@ -320,7 +320,12 @@ fn bad_tokens_and_tampered_plans_are_refused_and_nothing_runs() {
     send.extend(["--operator", "Ada", "--outbox"].map(String::from));
     send.push(tmp.path().join("outbox").display().to_string());
     let msg = failed(run(&send));
-    assert!(msg.contains("single-box") || msg.contains("scene"), "{msg}");
+    assert!(
+        msg.contains("the plan is for scene `")
+            && msg.contains("single-box`, not ")
+            && msg.contains("column-of-three"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -560,7 +565,9 @@ fn a_hundred_kills_at_random_points_lose_and_repeat_nothing() {
                         .send(&body);
                     let Ok(mut res) = sent else { break };
                     let code = res.status().as_u16();
-                    let Ok(text) = res.body_mut().read_to_string() else { break };
+                    let Ok(text) = res.body_mut().read_to_string() else {
+                        break;
+                    };
                     assert!(code == 201 || code == 200, "{code} {text}");
                     let answer: Value = serde_json::from_str(&text).unwrap();
                     made.push((key, answer["id"].as_str().unwrap().to_string()));
@@ -577,9 +584,18 @@ fn a_hundred_kills_at_random_points_lose_and_repeat_nothing() {
         let on_disk = records(&state);
         let mut keys = std::collections::BTreeSet::new();
         for r in &on_disk {
-            assert!(keys.insert(r.idempotency_key.clone()), "key {} twice", r.idempotency_key);
+            assert!(
+                keys.insert(r.idempotency_key.clone()),
+                "key {} twice",
+                r.idempotency_key
+            );
             let indices: Vec<usize> = r.progress.iter().map(|p| p.index).collect();
-            assert_eq!(indices, (0..r.steps_done).collect::<Vec<_>>(), "{}: a step repeated", r.id);
+            assert_eq!(
+                indices,
+                (0..r.steps_done).collect::<Vec<_>>(),
+                "{}: a step repeated",
+                r.id
+            );
             if let Some(&before) = finished.get(&r.id) {
                 assert_eq!(r.steps_done, before, "{}: a finished plan ran again", r.id);
             }
@@ -589,12 +605,18 @@ fn a_hundred_kills_at_random_points_lose_and_repeat_nothing() {
         }
         for (key, id) in &answered {
             assert!(
-                on_disk.iter().any(|r| &r.idempotency_key == key && &r.id == id),
+                on_disk
+                    .iter()
+                    .any(|r| &r.idempotency_key == key && &r.id == id),
                 "run {run}: the answered plan {id} ({key}) is lost"
             );
         }
     }
-    assert!(answered.len() >= 100, "only {} submissions were made", answered.len());
+    assert!(
+        answered.len() >= 100,
+        "only {} submissions were made",
+        answered.len()
+    );
     // The last restart recovers the folder, and a retry maps to the plan it made.
     let sim = RobotSim::start_with("127.0.0.1:0", &state, 0.0, &column);
     for (key, id) in answered.iter().step_by(25) {

@@ -150,10 +150,23 @@ fn every_sample_scene_loads_with_every_object_it_was_built_from() {
             );
         }
         for o in objects {
-            let b: Vec<f64> = o["bbox"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            let b: Vec<f64> = o["bbox"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
             assert!(b[2] > 0.0 && b[3] > 0.0, "{}: {o}", path.display());
-            assert!(b[0] + b[2] <= v["width"].as_f64().unwrap(), "{}: {o}", path.display());
-            assert!(b[1] + b[3] <= v["height"].as_f64().unwrap(), "{}: {o}", path.display());
+            assert!(
+                b[0] + b[2] <= v["width"].as_f64().unwrap(),
+                "{}: {o}",
+                path.display()
+            );
+            assert!(
+                b[1] + b[3] <= v["height"].as_f64().unwrap(),
+                "{}: {o}",
+                path.display()
+            );
         }
         count += 1;
     }
@@ -233,7 +246,10 @@ fn bad_arguments_get_one_error_line() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(msg.contains("--objects must be between 1 and 12"), "{msg}");
+    assert!(
+        msg.contains("'--objects <OBJECTS>': 0 is not in 1..=12"),
+        "{msg}"
+    );
 }
 
 #[test]

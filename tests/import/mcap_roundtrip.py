@@ -187,8 +187,11 @@ def main():
             fail(f"intrinsics: {key} is {imported[key]}, was written as {camera[key]}")
     if doc["warnings"]:
         fail(f"unexpected warnings: {doc['warnings']}")
-    if not doc["objects"]:
-        fail("no objects segmented from the imported frame")
+    # The frame is the scene's own render with its colour: segmentation finds every box of it,
+    # as it does importing the scene's depth.png and rgb.png directly.
+    boxes = len(json.loads((scene_dir / "scene.json").read_text())["objects"])
+    if len(doc["objects"]) != boxes:
+        fail(f"{len(doc['objects'])} objects segmented from the imported frame, not {boxes}")
 
     # Frame 1, chosen by index and by time: 32FC1 in metres, 10 mm nearer.
     expected = np.where(depth_mm > 0, depth_mm.astype(np.int32) - 10, 0)

@@ -354,6 +354,8 @@ fn with_unsaved_plan(scene: &str) -> Harness<'static, Workbench> {
     let mut h = harness(Workbench::new(Settings::default(), Some(&dir), None));
     settle(&mut h);
     h.state_mut().plan.task = cairn_app::workbench::plan_panel::TaskChoice::Clear;
+    // The Plan button is enabled once a frame has drawn the task.
+    h.run_steps(1);
     h.get_by_role_and_label(egui::Role::Button, "Plan").click();
     settle(&mut h);
     assert!(h.state().plan.steps() > 0, "{:?}", h.state().plan.message);
@@ -366,7 +368,11 @@ fn with_unsaved_plan(scene: &str) -> Harness<'static, Workbench> {
 fn asked_then(h: &mut Harness<'_, Workbench>, stayed_on: &str, answer: &str) {
     h.run_steps(2);
     h.get_by_label("The plan has edits that are not saved.");
-    assert_eq!(scene_name(h), stayed_on, "nothing is left before the answer");
+    assert_eq!(
+        scene_name(h),
+        stayed_on,
+        "nothing is left before the answer"
+    );
     assert!(h.state().plan.editor.is_some() && h.state().plan.dirty);
     h.get_by_role_and_label(egui::Role::Button, answer).click();
     h.run_steps(2);
@@ -390,7 +396,7 @@ fn every_way_of_leaving_a_scene_asks_before_dropping_unsaved_plan_edits() {
     h.state_mut().settings.recent = vec![there.clone()];
     h.run_steps(1);
     h.get_by_label("Recent").click();
-    h.run_steps(1);
+    h.run_steps(2);
     h.get_by_label(&there.display().to_string()).click();
     asked_then(&mut h, &here, "Cancel");
     // A folder dropped on the window.
@@ -398,7 +404,11 @@ fn every_way_of_leaving_a_scene_asks_before_dropping_unsaved_plan_edits() {
         .dropped_files
         .push(std::sync::Arc::new(DroppedFolder(there.clone())));
     asked_then(&mut h, &here, "Open without saving");
-    assert_eq!(scene_name(&h), there.display().to_string(), "the user chose to go");
+    assert_eq!(
+        scene_name(&h),
+        there.display().to_string(),
+        "the user chose to go"
+    );
     assert!(!h.state().plan.dirty && h.state().plan.editor.is_none());
 }
 
@@ -424,11 +434,18 @@ fn save_and_open_saves_the_plan_where_the_panel_says_then_opens() {
     h.state_mut().plan.path_text = path.display().to_string();
     let steps: Vec<ObjectId> = order(&h);
     h.key_press(egui::Key::PageDown);
-    asked_then(&mut h, &scene_dir("column-of-three").display().to_string(), "Save and open");
+    asked_then(
+        &mut h,
+        &scene_dir("column-of-three").display().to_string(),
+        "Save and open",
+    );
     assert_eq!(scene_name(&h), scene_dir("default").display().to_string());
     let scene = cairn_core::scene::load(&scene_dir("column-of-three")).unwrap();
     let saved = cairn_core::plan::load(&path, &scene).unwrap();
-    assert_eq!(saved.steps.iter().map(|s| s.object).collect::<Vec<_>>(), steps);
+    assert_eq!(
+        saved.steps.iter().map(|s| s.object).collect::<Vec<_>>(),
+        steps
+    );
 }
 
 #[test]
@@ -445,8 +462,10 @@ fn unsaved_annotations_are_asked_about_on_open_and_saved_on_page_down() {
     }
     let first = tmp.path().join("column-of-three");
     let second = tmp.path().join("default");
-    let mut settings = Settings::default();
-    settings.annotator = "ada".into();
+    let settings = Settings {
+        annotator: "ada".into(),
+        ..Settings::default()
+    };
     let mut h = harness(Workbench::new(settings, Some(&first), None));
     settle(&mut h);
     h.get_by_label("Annotation mode").click();
@@ -460,7 +479,8 @@ fn unsaved_annotations_are_asked_about_on_open_and_saved_on_page_down() {
     h.get_by_label("Open").click();
     h.run_steps(2);
     h.get_by_label("The scene has annotations that are not saved.");
-    h.get_by_role_and_label(egui::Role::Button, "Cancel").click();
+    h.get_by_role_and_label(egui::Role::Button, "Cancel")
+        .click();
     h.run_steps(1);
     assert_eq!(h.state().annotate.relations, vec![(3, 1)]);
     // Page Down saves annotations first (a folder is labelled scene after scene), then goes.
@@ -468,7 +488,11 @@ fn unsaved_annotations_are_asked_about_on_open_and_saved_on_page_down() {
     settle(&mut h);
     assert_eq!(scene_name(&h), second.display().to_string());
     let saved = cairn_core::scene::load(&first).unwrap();
-    let pairs: Vec<_> = saved.support.iter().map(|r| (r.supporter, r.supported)).collect();
+    let pairs: Vec<_> = saved
+        .support
+        .iter()
+        .map(|r| (r.supporter, r.supported))
+        .collect();
     assert_eq!(pairs, vec![(3, 1)]);
     // Page Up goes back, and at the first folder it stays.
     h.key_press(egui::Key::PageUp);
@@ -486,21 +510,30 @@ fn work_a_crash_left_unsaved_is_offered_back_on_the_next_start() {
     let file = tmp.path().join("autosave.json");
     let dir = scene_dir("column-of-three");
     let start = |file: &Path| {
-        harness(Workbench::new(Settings::default(), Some(&dir), None).with_autosave(Autosave::at(file.to_path_buf())))
+        harness(
+            Workbench::new(Settings::default(), Some(&dir), None)
+                .with_autosave(Autosave::at(file.to_path_buf())),
+        )
     };
     let mut h = start(&file);
     settle(&mut h);
     h.state_mut().plan.task = cairn_app::workbench::plan_panel::TaskChoice::Clear;
+    // The Plan button is enabled once a frame has drawn the task.
+    h.run_steps(1);
     h.get_by_role_and_label(egui::Role::Button, "Plan").click();
     settle(&mut h);
     let steps = order(&h);
-    assert!(file.exists(), "the unsaved plan is on disk as soon as it is made");
+    assert!(
+        file.exists(),
+        "the unsaved plan is on disk as soon as it is made"
+    );
     // The process dies: no dialog, no save.
     drop(h);
     let mut h = start(&file);
     h.run_steps(2);
     h.get_by_label("Unsaved work from last time");
-    h.get_by_role_and_label(egui::Role::Button, "Restore").click();
+    h.get_by_role_and_label(egui::Role::Button, "Restore")
+        .click();
     settle(&mut h);
     assert_eq!(order(&h), steps);
     assert!(h.state().plan.dirty, "the restored plan is still unsaved");
@@ -526,7 +559,8 @@ fn work_a_crash_left_unsaved_is_offered_back_on_the_next_start() {
     .unwrap();
     let mut h = start(&file);
     h.run_steps(2);
-    h.get_by_role_and_label(egui::Role::Button, "Discard").click();
+    h.get_by_role_and_label(egui::Role::Button, "Discard")
+        .click();
     h.run_steps(2);
     assert!(!file.exists());
     assert!(!h.state().annotate.dirty);

@@ -400,7 +400,10 @@ mod tests {
             (201, r#"{"id":"p1","status":"accepted"}"#),
         ]);
         let answer = submit(&link(&url, 5), "key-1", b"{\"plan\":1}").unwrap();
-        assert_eq!((answer.status, answer.body["id"].as_str()), (201, Some("p1")));
+        assert_eq!(
+            (answer.status, answer.body["id"].as_str()),
+            (201, Some("p1"))
+        );
         let seen = robot.join().unwrap();
         assert_eq!(seen.len(), 3);
         for s in &seen {
@@ -416,8 +419,16 @@ mod tests {
     fn a_refusal_is_not_retried() {
         let (url, robot) = stub_robot(&[(400, r#"{"error":"bad_plan","message":"no steps"}"#)]);
         match submit(&link(&url, 5), "key-2", b"{}") {
-            Err(LinkError::Refused { status, code, message, .. }) => {
-                assert_eq!((status, code.as_str(), message.as_str()), (400, "bad_plan", "no steps"));
+            Err(LinkError::Refused {
+                status,
+                code,
+                message,
+                ..
+            }) => {
+                assert_eq!(
+                    (status, code.as_str(), message.as_str()),
+                    (400, "bad_plan", "no steps")
+                );
             }
             other => panic!("expected a refusal, got {other:?}"),
         }
@@ -439,10 +450,17 @@ mod tests {
 
     #[test]
     fn no_robot_listening_is_unreachable_after_every_attempt() {
-        let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
         let started = Instant::now();
         let err = status(&link(&format!("http://127.0.0.1:{port}"), 3), "p1").unwrap_err();
-        assert!(matches!(err, LinkError::Unreachable { attempts: 3, .. }), "{err}");
+        assert!(
+            matches!(err, LinkError::Unreachable { attempts: 3, .. }),
+            "{err}"
+        );
         // Two waits: 40 ms, then 80 ms.
         assert!(started.elapsed() >= Duration::from_millis(120));
     }

@@ -56,15 +56,20 @@ impl Snapshot {
         if let Some(a) = &self.annotations {
             what.push(format!("{} support relations not saved", a.len()));
         }
-        format!("{} on {scene} (as of {})", what.join(" and "), self.saved_at)
+        format!(
+            "{} on {scene} (as of {})",
+            what.join(" and "),
+            self.saved_at
+        )
     }
 }
 
 /// The autosave file and what was last written to it.
 pub struct Autosave {
     path: PathBuf,
-    /// The snapshot on disk (without its time), so that a frame with no change writes nothing.
-    written: Option<Snapshot>,
+    /// The snapshot on disk (without its time), so that a frame with no change writes nothing;
+    /// `None` until the first write or removal, since a previous run may have left a file.
+    written: Option<Option<Snapshot>>,
     /// Why the last write failed, for the status bar.
     pub error: Option<String>,
 }
@@ -118,7 +123,7 @@ impl Autosave {
     /// Keeps `now` on disk (atomically), or removes the file when nothing is unsaved. Writes
     /// only when the work changed.
     pub fn keep(&mut self, now: Option<Snapshot>) {
-        if now == self.written {
+        if self.written.as_ref() == Some(&now) {
             return;
         }
         let result = match &now {
@@ -139,7 +144,7 @@ impl Autosave {
         };
         match result {
             Ok(()) => {
-                self.written = now;
+                self.written = Some(now);
                 self.error = None;
             }
             Err(e) => {
@@ -161,7 +166,10 @@ mod tests {
         assert_eq!(a.left_over(), Ok(None));
         let work = Snapshot::new(None, None, String::new(), Some(vec![(1, 2)]));
         a.keep(Some(work.clone()));
-        let back = Autosave::at(a.path().to_path_buf()).left_over().unwrap().unwrap();
+        let back = Autosave::at(a.path().to_path_buf())
+            .left_over()
+            .unwrap()
+            .unwrap();
         assert_eq!(back.annotations, Some(vec![(1, 2)]));
         assert!(!back.saved_at.is_empty());
         a.keep(None);

@@ -439,7 +439,9 @@ impl Workbench {
                         }
                     })
                     .response
-                    .on_hover_text("scene folders opened lately; drop a folder on the window to open it")
+                    .on_hover_text(
+                        "scene folders opened lately; drop a folder on the window to open it",
+                    )
                 });
                 let (before, after) = self.doc.as_ref().map_or((None, None), |d| {
                     (d.sibling(-1).cloned(), d.sibling(1).cloned())
@@ -749,9 +751,7 @@ impl Workbench {
 
     /// A scene folder dropped on the window opens (a file dropped from one opens its folder).
     fn dropped(&mut self, ctx: &egui::Context) {
-        let dropped = ctx.input(|i| {
-            i.raw.dropped_files.first().map(|f| f.path().to_path_buf())
-        });
+        let dropped = ctx.input(|i| i.raw.dropped_files.first().map(|f| f.path().to_path_buf()));
         if let Some(path) = dropped {
             let dir = if path.is_dir() {
                 path
@@ -842,27 +842,28 @@ impl Workbench {
         let Some(Leaving::Open(dir)) = self.leaving.clone() else {
             return;
         };
-        let modal = egui::Modal::new(egui::Id::unique("unsaved work before opening")).show(ctx, |ui| {
-            ui.heading("Unsaved work");
-            self.unsaved_lines(ui);
-            ui.label(format!("Open {} anyway?", dir.display()));
-            ui.horizontal(|ui| {
-                if ui.button("Save and open").clicked() {
-                    self.save_all();
-                    if !self.has_unsaved_work() {
+        let modal =
+            egui::Modal::new(egui::Id::unique("unsaved work before opening")).show(ctx, |ui| {
+                ui.heading("Unsaved work");
+                self.unsaved_lines(ui);
+                ui.label(format!("Open {} anyway?", dir.display()));
+                ui.horizontal(|ui| {
+                    if ui.button("Save and open").clicked() {
+                        self.save_all();
+                        if !self.has_unsaved_work() {
+                            self.leaving = None;
+                            self.replace_document(&dir);
+                        }
+                    }
+                    if ui.button("Open without saving").clicked() {
                         self.leaving = None;
                         self.replace_document(&dir);
                     }
-                }
-                if ui.button("Open without saving").clicked() {
-                    self.leaving = None;
-                    self.replace_document(&dir);
-                }
-                if ui.button("Cancel").clicked() {
-                    self.leaving = None;
-                }
+                    if ui.button("Cancel").clicked() {
+                        self.leaving = None;
+                    }
+                });
             });
-        });
         if modal.should_close() {
             self.leaving = None;
         }
@@ -938,9 +939,10 @@ impl Workbench {
 
 /// The name a recovered plan's problems are reported under.
 fn autosave_origin(wb: &Workbench) -> PathBuf {
-    wb.autosave
-        .as_ref()
-        .map_or_else(|| PathBuf::from("autosave.json"), |a| a.path().to_path_buf())
+    wb.autosave.as_ref().map_or_else(
+        || PathBuf::from("autosave.json"),
+        |a| a.path().to_path_buf(),
+    )
 }
 
 /// The new object's width, height and depth (mm), each field named for screen readers and tests.
@@ -988,7 +990,9 @@ pub fn run(scene: Option<PathBuf>, plan: Option<PathBuf>) -> anyhow::Result<()> 
             let mut workbench = Workbench::new(settings, scene.as_deref(), plan.as_deref());
             match autosave::Autosave::default_path() {
                 Some(path) => workbench = workbench.with_autosave(autosave::Autosave::at(path)),
-                None => tracing::warn!("no folder for the autosave: work in progress is kept in memory only"),
+                None => tracing::warn!(
+                    "no folder for the autosave: work in progress is kept in memory only"
+                ),
             }
             Ok(Box::new(App { workbench }))
         }),

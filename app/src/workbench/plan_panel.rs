@@ -14,8 +14,8 @@ use cairn_core::plan::planners::{
 use cairn_core::plan::replenish::{ReplenishRequest, plan_replenish};
 use cairn_core::plan::simulate::{SimulateOptions, simulate};
 use cairn_core::plan::{self, Action, Arm, Plan, Step};
-use cairn_core::scene::{ObjectId, Scene};
 use cairn_core::render::render_state;
+use cairn_core::scene::{ObjectId, Scene};
 use eframe::egui;
 
 use super::document::{State, next_state_id};

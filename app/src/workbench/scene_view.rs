@@ -497,6 +497,9 @@ mod tests {
         let p = map.to_screen(10.0, 20.0);
         assert_eq!(p, pos2(110.5, 70.5));
         assert_eq!(map.to_pixel(p), (10.0, 20.0));
-        assert!((distance_to_segment(pos2(0.0, 5.0), pos2(0.0, 0.0), pos2(10.0, 0.0)) - 5.0).abs() < 1e-6);
+        assert!(
+            (distance_to_segment(pos2(0.0, 5.0), pos2(0.0, 0.0), pos2(10.0, 0.0)) - 5.0).abs()
+                < 1e-6
+        );
     }
 }

@@ -346,7 +346,10 @@ mod tests {
         let hull = convex_hull(pts);
         assert_eq!(hull.len(), 4);
         assert!(in_convex(&hull, &Point2::new(0.5, 0.5), HULL_SLACK));
-        assert!(in_convex(&hull, &Point2::new(1.0, 0.5), HULL_SLACK), "on the edge");
+        assert!(
+            in_convex(&hull, &Point2::new(1.0, 0.5), HULL_SLACK),
+            "on the edge"
+        );
         assert!(!in_convex(&hull, &Point2::new(1.1, 0.5), HULL_SLACK));
         assert!(!in_convex(
             &convex_hull(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)]),

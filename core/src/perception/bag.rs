@@ -248,7 +248,11 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
                         "topic",
                         format!(
                             "several {kind} topics; choose one with {} ({})",
-                            if kind == "depth" { "--topic" } else { "--colour-topic" },
+                            if kind == "depth" {
+                                "--topic"
+                            } else {
+                                "--colour-topic"
+                            },
                             listing()
                         ),
                     )),
@@ -767,12 +771,42 @@ mod tests {
         write_bag(
             path,
             &[
-                ("/a/depth/camera_info", CAMERA_INFO_SCHEMA, 1, info_msg(2, 2, k)),
-                ("/b/depth/camera_info", CAMERA_INFO_SCHEMA, 1, info_msg(2, 2, k)),
-                ("/a/depth/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "16UC1", &depth(500), 2)),
-                ("/b/depth/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "16UC1", &depth(900), 2)),
-                ("/a/color/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "rgb8", &[10; 12], 3)),
-                ("/b/color/image_raw", IMAGE_SCHEMA, 1, image_msg(2, 2, "rgb8", &[200; 12], 3)),
+                (
+                    "/a/depth/camera_info",
+                    CAMERA_INFO_SCHEMA,
+                    1,
+                    info_msg(2, 2, k),
+                ),
+                (
+                    "/b/depth/camera_info",
+                    CAMERA_INFO_SCHEMA,
+                    1,
+                    info_msg(2, 2, k),
+                ),
+                (
+                    "/a/depth/image_raw",
+                    IMAGE_SCHEMA,
+                    1,
+                    image_msg(2, 2, "16UC1", &depth(500), 2),
+                ),
+                (
+                    "/b/depth/image_raw",
+                    IMAGE_SCHEMA,
+                    1,
+                    image_msg(2, 2, "16UC1", &depth(900), 2),
+                ),
+                (
+                    "/a/color/image_raw",
+                    IMAGE_SCHEMA,
+                    1,
+                    image_msg(2, 2, "rgb8", &[10; 12], 3),
+                ),
+                (
+                    "/b/color/image_raw",
+                    IMAGE_SCHEMA,
+                    1,
+                    image_msg(2, 2, "rgb8", &[200; 12], 3),
+                ),
             ],
         );
     }
@@ -808,11 +842,15 @@ mod tests {
         // Without a colour topic named, two colour topics leave the frame in depth alone.
         let depth_only = chosen("/a/depth/image_raw", None).unwrap();
         assert!(depth_only.colour.is_none() && depth_only.colour_topic.is_none());
-        let err = chosen("/a/depth/image_raw", Some("/nope")).unwrap_err().to_string();
+        let err = chosen("/a/depth/image_raw", Some("/nope"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("two.mcap: topic: no topic '/nope'"), "{err}");
         let err = chosen("/nope", None).unwrap_err().to_string();
         assert!(err.contains("no topic '/nope'"), "{err}");
-        let err = chosen("/a/depth/camera_info", None).unwrap_err().to_string();
+        let err = chosen("/a/depth/camera_info", None)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("carries sensor_msgs/msg/CameraInfo"), "{err}");
     }
 

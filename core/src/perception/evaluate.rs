@@ -7,7 +7,9 @@ use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 
 use super::segment::{SegmentParams, segment};
 use crate::render::render;
-use crate::scene::{ArrangementClass, DepthImage, LabelImage, ObjectId, OrientedBox, Scene, classify};
+use crate::scene::{
+    ArrangementClass, DepthImage, LabelImage, ObjectId, OrientedBox, Scene, classify,
+};
 
 /// A true object and the predicted one it was matched with (None when unmatched).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -410,7 +412,10 @@ impl Tally {
             self.flush += 1;
             self.flush_right += usize::from(right);
         }
-        let a = self.by_arrangement.entry(arrangement.to_owned()).or_default();
+        let a = self
+            .by_arrangement
+            .entry(arrangement.to_owned())
+            .or_default();
         a.scenes += 1;
         a.iou_sum += iou;
         a.right += usize::from(right);
@@ -426,7 +431,10 @@ impl Tally {
         for b in &score.boxes {
             self.centre_mm.push(b.centre_error * 1000.0);
             self.angle_deg.push(b.angle_error.to_degrees());
-            *self.classes.entry((b.true_class, b.found_class)).or_default() += 1;
+            *self
+                .classes
+                .entry((b.true_class, b.found_class))
+                .or_default() += 1;
         }
     }
 
@@ -462,14 +470,23 @@ impl Tally {
     /// The share of matched objects whose arrangement class came out right.
     pub fn arrangement_accuracy(&self) -> f64 {
         let total: usize = self.classes.values().sum();
-        let right: usize = self.classes.iter().filter(|((t, f), _)| t == f).map(|(_, n)| n).sum();
+        let right: usize = self
+            .classes
+            .iter()
+            .filter(|((t, f), _)| t == f)
+            .map(|(_, n)| n)
+            .sum();
         right as f64 / total.max(1) as f64
     }
 
     /// The `n` scenes of lowest mean IoU, lowest first (ties in the order they were added).
     pub fn worst(&self, n: usize) -> Vec<&ScoredScene> {
         let mut all: Vec<&ScoredScene> = self.scored.iter().collect();
-        all.sort_by(|a, b| a.mean_iou.total_cmp(&b.mean_iou).then(a.scene.cmp(&b.scene)));
+        all.sort_by(|a, b| {
+            a.mean_iou
+                .total_cmp(&b.mean_iou)
+                .then(a.scene.cmp(&b.scene))
+        });
         all.truncate(n);
         all
     }
@@ -491,6 +508,83 @@ mod tests {
     use super::*;
     use image::Luma;
     use nalgebra::{Point3, UnitQuaternion, Vector3};
+
+    fn scored(
+        found: usize,
+        ious: &[f64],
+        flush: bool,
+        boxes: &[(f64, ArrangementClass, ArrangementClass)],
+    ) -> SceneScores {
+        SceneScores {
+            masks: MaskScores {
+                matches: ious
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &iou)| MaskMatch {
+                        truth: k as ObjectId + 1,
+                        predicted: Some(k as ObjectId + 1),
+                        iou,
+                    })
+                    .collect(),
+                predicted: found,
+                joined: if found < ious.len() {
+                    vec![vec![1, 2]]
+                } else {
+                    Vec::new()
+                },
+                split: Vec::new(),
+            },
+            boxes: boxes
+                .iter()
+                .map(|&(centre, t, f)| BoxScore {
+                    truth: 1,
+                    centre_error: centre,
+                    angle_error: 0.0,
+                    true_class: t,
+                    found_class: f,
+                })
+                .collect(),
+            flush_pairs: if flush { vec![(1, 2)] } else { Vec::new() },
+        }
+    }
+
+    #[test]
+    fn a_tally_adds_scenes_into_the_evaluations_figures() {
+        use ArrangementClass::{Shelved, Stacked};
+        let mut tally = Tally::default();
+        tally.add(
+            0,
+            "stacked",
+            &scored(2, &[1.0, 0.5], false, &[(0.001, Stacked, Stacked)]),
+        );
+        tally.add(
+            1,
+            "stacked",
+            &scored(1, &[0.6, 0.0], true, &[(0.003, Stacked, Shelved)]),
+        );
+        tally.add(
+            2,
+            "shelved",
+            &scored(3, &[0.9, 0.9], true, &[(0.002, Shelved, Shelved)]),
+        );
+        assert_eq!((tally.scenes, tally.objects, tally.right), (3, 6, 1));
+        assert_eq!(
+            (tally.too_few, tally.too_many, tally.joined, tally.apart),
+            (1, 1, 1, 1)
+        );
+        assert_eq!((tally.flush, tally.flush_right), (2, 0));
+        assert!((tally.mean_iou() - (0.75 + 0.3 + 0.9) / 3.0).abs() < 1e-12);
+        assert!((tally.count_accuracy_without_flush() - 1.0).abs() < 1e-12);
+        assert_eq!(tally.by_arrangement["stacked"].scenes, 2);
+        assert_eq!(tally.by_arrangement["stacked"].right, 1);
+        let (mean, median) = tally.centre_error_mm();
+        assert!((mean - 2.0).abs() < 1e-9 && (median - 2.0).abs() < 1e-9);
+        assert!((tally.arrangement_accuracy() - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(tally.classes[&(Stacked, Shelved)], 1);
+        let worst: Vec<usize> = tally.worst(2).iter().map(|w| w.scene).collect();
+        assert_eq!(worst, [1, 0], "lowest mean IoU first");
+        assert_eq!(tally.worst(9).len(), 3);
+    }
 
     #[test]
     fn masks_match_one_to_one_by_iou() {

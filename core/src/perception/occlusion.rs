@@ -779,7 +779,11 @@ mod tests {
     #[test]
     fn the_hull_of_a_filled_rectangle_is_its_corners() {
         let pixels: Vec<(u32, usize)> = (2..6).flat_map(|y| (3..9).map(move |x| (x, y))).collect();
-        let mut hull: Vec<(f64, f64)> = piece_of(&pixels, 8).hull().iter().map(|p| (p.x, p.y)).collect();
+        let mut hull: Vec<(f64, f64)> = piece_of(&pixels, 8)
+            .hull()
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect();
         hull.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
         assert_eq!(hull, vec![(3.0, 2.0), (3.0, 5.0), (8.0, 2.0), (8.0, 5.0)]);
     }

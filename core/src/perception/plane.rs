@@ -91,7 +91,11 @@ impl Spread {
 
     /// The spread of `count` points from running sums: of the points, and of their outer
     /// products. None for fewer than three points.
-    pub(super) fn from_sums(count: usize, sum: Vector3<f64>, sum_squares: Matrix3<f64>) -> Option<Self> {
+    pub(super) fn from_sums(
+        count: usize,
+        sum: Vector3<f64>,
+        sum_squares: Matrix3<f64>,
+    ) -> Option<Self> {
         if count < 3 {
             return None;
         }

@@ -352,9 +352,10 @@ impl SegmentParams {
             "planes.max_tilt" => (F32(&mut self.planes.max_tilt), r(Degrees, 0.0, 90.0)),
             "planes.min_inliers" => (Usize(&mut self.planes.min_inliers), r(Count, 3.0, PIXELS)),
             "planes.ransac.distance" => (F32(&mut self.planes.ransac.distance), r(Mm, 0.01, 100.0)),
-            "planes.ransac.iterations" => {
-                (Usize(&mut self.planes.ransac.iterations), r(Count, 1.0, 100_000.0))
-            }
+            "planes.ransac.iterations" => (
+                Usize(&mut self.planes.ransac.iterations),
+                r(Count, 1.0, 100_000.0),
+            ),
             "plane_distance" => (F32(&mut self.plane_distance), r(Mm, 0.0, 100.0)),
             "plane_normal_angle" => (F32(&mut self.plane_normal_angle), r(Degrees, 0.0, 180.0)),
             "smoothing_radius" => (U32(&mut self.smoothing_radius), r(Count, 0.0, 20.0)),
@@ -388,19 +389,24 @@ impl SegmentParams {
             "waist_width" => (F32(&mut self.waist_width), r(Mm, 0.0, 1000.0)),
             "cluster_tolerance" => (F32(&mut self.cluster_tolerance), r(Mm, 0.1, 1000.0)),
             "min_cluster_voxels" => (Usize(&mut self.min_cluster_voxels), r(Count, 1.0, PIXELS)),
-            "decomposition.threshold" => (F64(&mut self.decomposition.threshold), r(Number, 0.0, 1.0)),
-            "decomposition.positions" => {
-                (Usize(&mut self.decomposition.positions), r(Count, 1.0, 1000.0))
+            "decomposition.threshold" => {
+                (F64(&mut self.decomposition.threshold), r(Number, 0.0, 1.0))
             }
-            "decomposition.min_points" => {
-                (Usize(&mut self.decomposition.min_points), r(Count, 1.0, PIXELS))
-            }
+            "decomposition.positions" => (
+                Usize(&mut self.decomposition.positions),
+                r(Count, 1.0, 1000.0),
+            ),
+            "decomposition.min_points" => (
+                Usize(&mut self.decomposition.min_points),
+                r(Count, 1.0, PIXELS),
+            ),
             "decomposition.min_extent" => {
                 (F64(&mut self.decomposition.min_extent), r(Mm, 0.0, 1000.0))
             }
-            "decomposition.max_depth" => {
-                (Usize(&mut self.decomposition.max_depth), r(Count, 0.0, 16.0))
-            }
+            "decomposition.max_depth" => (
+                Usize(&mut self.decomposition.max_depth),
+                r(Count, 0.0, 16.0),
+            ),
             "min_object" => (Usize(&mut self.min_object), r(Count, 0.0, PIXELS)),
             "sliver_width" => (Usize(&mut self.sliver_width), r(Count, 0.0, 1000.0)),
             "fill_passes" => (Usize(&mut self.fill_passes), r(Count, 0.0, 100.0)),
@@ -2685,7 +2691,8 @@ mod tests {
                     (2, [0.22, 0.16, 0.05], [0.10, 0.08, 0.10], [0.0, 0.0, 12.0]),
                     (3, [0.16, 0.12, 0.09], [0.06, 0.05, 0.05], [0.0, 0.0, 0.0]),
                 ];
-                let (camera, shelf, view) = posed_rendering(&boxes, 160, 120, 5, Packaging::Printed);
+                let (camera, shelf, view) =
+                    posed_rendering(&boxes, 160, 120, 5, Packaging::Printed);
                 (camera, shelf, view.depth, view.rgb)
             })
         }
@@ -2699,7 +2706,12 @@ mod tests {
                 assert_eq!(seg.masks.dimensions(), depth.dimensions());
                 assert_eq!(
                     seg.boxes.len(),
-                    seg.masks.pixels().map(|l| l.0[0]).filter(|&l| l != 0).collect::<std::collections::BTreeSet<_>>().len(),
+                    seg.masks
+                        .pixels()
+                        .map(|l| l.0[0])
+                        .filter(|&l| l != 0)
+                        .collect::<std::collections::BTreeSet<_>>()
+                        .len(),
                     "one box per mask"
                 );
             }
@@ -2711,15 +2723,24 @@ mod tests {
                 let range = SegmentParams::range(name).unwrap();
                 for v in [range.min, range.max] {
                     let mut p = SegmentParams::default();
-                    p.set(name, &v.to_string()).unwrap_or_else(|e| panic!("{e}"));
+                    p.set(name, &v.to_string())
+                        .unwrap_or_else(|e| panic!("{e}"));
                     runs_with(&p);
                 }
-                let below = if range.unit == ParamUnit::Count { range.min - 1.0 } else { range.min - 1e-3 };
+                let below = if range.unit == ParamUnit::Count {
+                    range.min - 1.0
+                } else {
+                    range.min - 1e-3
+                };
                 for v in [below, range.max * 1.01 + 1.0] {
                     let mut p = SegmentParams::default();
                     let err = p.set(name, &v.to_string()).unwrap_err();
                     assert!(err.starts_with(&format!("{name}: ")), "{err}");
-                    assert_eq!(p, SegmentParams::default(), "a refused value changes nothing");
+                    assert_eq!(
+                        p,
+                        SegmentParams::default(),
+                        "a refused value changes nothing"
+                    );
                 }
             }
         }

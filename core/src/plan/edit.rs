@@ -6,9 +6,9 @@ use std::sync::Arc;
 
 use super::{Action, Arm, GraspKind, Plan, Risk, Step, Task, check};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
+use crate::render::render_state;
 use crate::scene::{ObjectId, Problem, Scene};
 use crate::support::{SupportConfig, analyse};
-use crate::render::render_state;
 
 /// One change to a plan.
 #[derive(Debug, Clone, PartialEq)]

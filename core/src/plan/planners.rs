@@ -10,10 +10,10 @@ use std::collections::BTreeSet;
 
 use super::{Action, Arm, Plan, Risk, Step, Task};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
+use crate::render::render_state;
 use crate::scene::{ObjectId, OrientedBox, Scene};
 use crate::sim::{PhysicsTwin, SimParams, motions, pull_path};
 use crate::support::{Cpg, SupportConfig, SupportGraph, analyse};
-use crate::render::render_state;
 
 /// Tuning shared by the planners.
 #[derive(Debug, Clone, PartialEq)]

@@ -880,7 +880,10 @@ mod tests {
     impl RecordWriter for FaultyDisk {
         fn write(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
             use std::io::{Error, ErrorKind};
-            let n = self.writes.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            let n = self
+                .writes
+                .fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+                + 1;
             let fault = *self.fault.lock().unwrap();
             match fault {
                 Fault::Full => Err(Error::from(ErrorKind::StorageFull)),
@@ -1087,10 +1090,16 @@ mod tests {
         let body = envelope(&TOP_DOWN);
         let err = ex.submit("k", &body).unwrap_err();
         assert!(matches!(err, SubmitError::Store(_)), "{err}");
-        assert!(ex.list().is_empty(), "nothing in memory that is not on disk");
+        assert!(
+            ex.list().is_empty(),
+            "nothing in memory that is not on disk"
+        );
         assert_eq!(files(dir.path()), 0);
         let health = ex.health();
-        assert!(!health.is_ok() && health.storage_error.is_some(), "{health:?}");
+        assert!(
+            !health.is_ok() && health.storage_error.is_some(),
+            "{health:?}"
+        );
         disk.set(Fault::ReadOnly);
         assert!(matches!(ex.submit("k", &body), Err(SubmitError::Store(_))));
         // The disk is back: the retry under the same key creates the plan once, and it runs.
@@ -1116,7 +1125,10 @@ mod tests {
         let err = ex.abort(&r.id).unwrap_err();
         assert!(matches!(err, AbortError::Store { .. }), "{err}");
         let now = ex.get(&r.id).unwrap();
-        assert_eq!((now.status, now.abort_requested), (PlanStatus::Accepted, false));
+        assert_eq!(
+            (now.status, now.abort_requested),
+            (PlanStatus::Accepted, false)
+        );
         // Not aborted, so still queued: it runs once the disk is back.
         disk.set(Fault::None);
         ex.start();
@@ -1138,7 +1150,10 @@ mod tests {
         };
         let stopped = wait_final(&ex, &r.id);
         assert_eq!(stopped.status, PlanStatus::Failed);
-        assert!(stopped.message.as_deref().unwrap().contains("refused"), "{stopped:?}");
+        assert!(
+            stopped.message.as_deref().unwrap().contains("refused"),
+            "{stopped:?}"
+        );
         assert_eq!(stopped.steps_done, 1, "the second step never ran");
         assert!(ex.health().storage_error.is_some());
         ex.shutdown();
@@ -1165,7 +1180,14 @@ mod tests {
         ex.start();
         let failed = wait_final(&ex, &first.id);
         assert_eq!(failed.status, PlanStatus::Failed);
-        assert!(failed.message.as_deref().unwrap().contains("injected fault"), "{failed:?}");
+        assert!(
+            failed
+                .message
+                .as_deref()
+                .unwrap()
+                .contains("injected fault"),
+            "{failed:?}"
+        );
         assert_eq!(wait_final(&ex, &second.id).status, PlanStatus::Succeeded);
         let health = ex.health();
         assert_eq!(health.worker_restarts, 1);
@@ -1174,6 +1196,9 @@ mod tests {
         assert!(ex.abort(&first.id).is_err());
         assert_eq!(ex.list().len(), 2);
         ex.shutdown();
-        assert_eq!(cell(dir.path(), 0.0).get(&first.id).unwrap().status, PlanStatus::Failed);
+        assert_eq!(
+            cell(dir.path(), 0.0).get(&first.id).unwrap().status,
+            PlanStatus::Failed
+        );
     }
 }

@@ -63,4 +63,3 @@ pub fn classify(b: &OrientedBox) -> ArrangementClass {
         }
     }
 }
-

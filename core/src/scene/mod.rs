@@ -18,7 +18,7 @@ pub use arrangement::{ArrangementClass, classify};
 pub use camera::{Camera, Intrinsics};
 pub use format::{Problem, SceneError, load, save};
 pub use geometry::{
-    OrientedBox, axes_square_to, convex_hull, euler_xyz_degrees, in_convex, ON_EDGE,
+    ON_EDGE, OrientedBox, axes_square_to, convex_hull, euler_xyz_degrees, in_convex,
     rotation_from_euler_xyz_degrees,
 };
 

@@ -11,7 +11,6 @@
 //! its right. Cairn keeps both formulas and names each candidate by where it lies as the camera
 //! (and the operator) sees it: `left` is eq. 3, `right` is eq. 4.
 
-
 pub mod planner;
 
 use crate::scene::{ObjectId, OrientedBox, Scene, Shelf};

@@ -24,8 +24,8 @@ use super::{Candidate, FrontBox, Side, candidates};
 use crate::collapse::{CollapsePredictor, PredictError, collapse_scores};
 use crate::plan::planners::PlannerConfig;
 use crate::plan::{Action, Arm, Plan, Risk, Step, Task};
-use crate::scene::{ObjectId, OrientedBox, Scene};
 use crate::render::render_state;
+use crate::scene::{ObjectId, OrientedBox, Scene};
 
 /// The new object and the gripper, in the front-view millimetres of the candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]
