@@ -4,10 +4,11 @@ import { chromium } from "playwright-core";
 import { serve } from "./serve.mjs";
 
 const [recording, screenshot] = process.argv.slice(2);
-// The least of the screenshot that must be the recording's colour: measured on the sample
-// scenes' recording, with room below.
-const MIN_SATURATED = 0.02;
-const MIN_COLOURS = 200;
+// The least of the screenshot that must be the recording's colour. The sample scenes'
+// recording shows 1.9 % saturated pixels in 488 colours (of 4096 bins), the viewer with nothing
+// to draw 0.02 % in 51.
+const MIN_SATURATED = 0.01;
+const MIN_COLOURS = 300;
 if (!recording) {
   console.error("usage: node test.mjs FILE.rrd [SCREENSHOT.png]");
   process.exit(2);
