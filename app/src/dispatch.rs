@@ -454,11 +454,9 @@ pub fn bench_robot(args: &BenchRobotArgs) -> Result<()> {
     let completed = if args.time_scale == 0.0 {
         let bar = crate::progress::bar(ids.len() as u64, "plans run");
         loop {
-            let done = executor
-                .list()
-                .iter()
-                .filter(|r| r.status.is_final())
-                .count();
+            // Counts, not a copy of every record: the poll must not slow what it measures.
+            let health = executor.health();
+            let done = health.plans - health.accepted - health.running;
             bar.set_position(done as u64);
             if done >= recorded {
                 break;
