@@ -107,11 +107,11 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
         };
         let found = bag::read_frame(&args.file, &selection)?;
         let mut camera = found.camera;
-        let mut shelf = Shelf::default();
-        if let Some((setup, _)) = &setup {
+        let mut shelf = None;
+        if let Some((setup, file)) = &setup {
             // The recording's intrinsics win; the JSON places the camera and sizes the shelf.
             camera.pose = setup.camera.pose;
-            shelf = setup.shelf;
+            shelf = file.shelf.is_some().then_some(setup.shelf);
         }
         if !found.intrinsics_found {
             match &setup {
@@ -182,17 +182,16 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
                     depth.height()
                 );
             }
-            (s.camera, s.shelf, s.colour)
+            (s.camera, file.shelf.is_some().then_some(s.shelf), s.colour)
         }
         None => {
             warnings.push(format!(
                 "{}: no --intrinsics; assuming the default camera set-up and field of view",
                 args.file.display()
             ));
-            let shelf = Shelf::default();
             (
-                Camera::default_for(&shelf, depth.width(), depth.height()),
-                shelf,
+                Camera::default_for(&Shelf::default(), depth.width(), depth.height()),
+                None,
                 None,
             )
         }
@@ -378,7 +377,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
             let frame = Frame {
                 depth: as_imported(&scene.depth),
                 camera: scene.camera,
-                shelf: scene.shelf,
+                shelf: Some(scene.shelf),
                 rgb: scene.rgb.clone(),
                 source: BTreeMap::from([(
                     "source".to_string(),
@@ -581,8 +580,9 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         let _ = scene_from_frame(frame.clone(), &euclid);
     });
     // The stages on one cloud, the same one a peer gets through --export-cloud.
-    let bounds = Bounds::around(&frame.shelf, params.margin, params.front_reach);
-    let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &frame.camera), &bounds);
+    let (shelf, camera, _) = frame.compartment();
+    let bounds = Bounds::around(&shelf, params.margin, params.front_reach);
+    let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &camera), &bounds);
     let voxel_ms = median_ms(args.runs, || {
         let _ = cloud::voxel_down_sample(&cloud.points, params.voxel);
     });

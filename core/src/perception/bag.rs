@@ -160,11 +160,42 @@ fn mcap_error(path: &Path, e: mcap::McapError) -> ImportError {
     bad(path, "", format!("not a readable MCAP file: {e}"))
 }
 
+/// The longest record read from a recording: eight times a 4K float depth image. A record
+/// length beyond it comes from a damaged file, and is an error instead of an allocation the
+/// machine cannot make (a changed length byte inside a compressed chunk once asked for 144 PB).
+const RECORD_LIMIT: usize = 256 << 20;
+
+/// The messages of a recording in file order, each record's length checked against
+/// [`RECORD_LIMIT`] before anything is allocated for it.
+fn messages(
+    bytes: &[u8],
+) -> impl Iterator<Item = Result<mcap::Message<'static>, mcap::McapError>> + '_ {
+    use mcap::sans_io::{LinearReaderOptions, MessageReadEvent, MessageReader};
+    let mut reader = MessageReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT),
+    );
+    let mut offset = 0usize;
+    std::iter::from_fn(move || {
+        loop {
+            match reader.next_event()? {
+                Err(e) => return Some(Err(e)),
+                Ok(MessageReadEvent::Message(message)) => return Some(Ok(message)),
+                Ok(MessageReadEvent::ReadRequest(wanted)) => {
+                    let n = wanted.min(bytes.len() - offset);
+                    reader.insert(n).copy_from_slice(&bytes[offset..offset + n]);
+                    reader.notify_read(n);
+                    offset += n;
+                }
+            }
+        }
+    })
+}
+
 /// The topics of a recording, with message counts.
 pub fn topics(path: &Path) -> Result<Vec<Topic>, ImportError> {
     let mapped = map(path)?;
     let mut found: BTreeMap<String, Topic> = BTreeMap::new();
-    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+    for message in messages(&mapped) {
         let message = message.map_err(|e| mcap_error(path, e))?;
         let schema = message
             .channel
@@ -294,7 +325,7 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
     // Second pass: the depth messages' times, then the chosen messages themselves.
     let mapped = map(path)?;
     let mut depth_times = Vec::new();
-    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+    for message in messages(&mapped) {
         let message = message.map_err(|e| mcap_error(path, e))?;
         if message.channel.topic == depth_topic {
             depth_times.push(message.log_time);
@@ -325,7 +356,7 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
     let log_time_ns = depth_times[frame_index];
     let (mut depth_msg, mut colour_msg, mut info_msg) = (None, None, None);
     let mut seen = 0usize;
-    for message in mcap::MessageStream::new(&mapped).map_err(|e| mcap_error(path, e))? {
+    for message in messages(&mapped) {
         let message = message.map_err(|e| mcap_error(path, e))?;
         let topic = &message.channel.topic;
         let gap = message.log_time.abs_diff(log_time_ns);
@@ -874,6 +905,51 @@ mod tests {
                     ..BagSelection::default()
                 },
             )
+        }
+
+        /// One record in MCAP's framing: opcode, little-endian length, body.
+        fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+            let mut out = vec![opcode];
+            out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+            out.extend_from_slice(body);
+            out
+        }
+
+        fn string(s: &str) -> Vec<u8> {
+            let mut out = (s.len() as u32).to_le_bytes().to_vec();
+            out.extend_from_slice(s.as_bytes());
+            out
+        }
+
+        #[test]
+        fn a_compressed_record_claiming_petabytes_is_an_error_not_an_abort() {
+            // Inside the chunk a message record says it is 2^57 bytes long; reading that length
+            // without a limit reserved the whole of it and aborted the process.
+            let mut inner = vec![0x05];
+            inner.extend_from_slice(&(1u64 << 57).to_le_bytes());
+            inner.extend_from_slice(&[0; 16]);
+            let compressed = zstd::bulk::compress(&inner, 3).unwrap();
+            let mut chunk = Vec::new();
+            chunk.extend_from_slice(&0u64.to_le_bytes());
+            chunk.extend_from_slice(&1u64.to_le_bytes());
+            chunk.extend_from_slice(&(inner.len() as u64).to_le_bytes());
+            chunk.extend_from_slice(&0u32.to_le_bytes());
+            chunk.extend_from_slice(&string("zstd"));
+            chunk.extend_from_slice(&(compressed.len() as u64).to_le_bytes());
+            chunk.extend_from_slice(&compressed);
+            let mut bytes = mcap::MAGIC.to_vec();
+            bytes.extend(record(
+                0x01,
+                &[string("ros2"), string("cairn test")].concat(),
+            ));
+            bytes.extend(record(0x06, &chunk));
+            bytes.extend(record(0x0F, &0u32.to_le_bytes()));
+            bytes.extend(record(0x02, &[0u8; 20]));
+            bytes.extend_from_slice(mcap::MAGIC);
+
+            let dir = tempfile::tempdir().unwrap();
+            let err = read(dir.path(), &bytes).unwrap_err().to_string();
+            assert!(err.contains("cell.mcap"), "{err}");
         }
 
         proptest! {

@@ -69,6 +69,8 @@ pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportE
     } else {
         let image = open_image(path)?;
         check_size(path, image.width(), image.height())?;
+        let lossy = matches!(ext.as_deref(), Some("jpg" | "jpeg"));
+        let image = as_grey(image).map_err(|message| problem(path, "pixels", message))?;
         match image {
             DynamicImage::ImageLuma16(img) => {
                 let k = (scale.mm_per_unit / 1000.0) as f32;
@@ -100,9 +102,12 @@ pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportE
                 } else {
                     (255.0, 1.0)
                 };
+                // JPEG's ringing spreads "no return" (0) into the lowest levels beside every
+                // object's outline; on a lossy image those levels are holes, not far points.
+                let floor = if lossy { JPEG_NO_RETURN_LEVELS } else { 0.0 };
                 DepthImage::from_fn(img.width(), img.height(), |x, y| {
                     let v = f64::from(img.get_pixel(x, y).0[0]);
-                    let z = if v == 0.0 {
+                    let z = if v <= floor {
                         0.0
                     } else {
                         far + (v - v_far) / (v_near - v_far) * (near - far)
@@ -131,6 +136,106 @@ pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportE
         ));
     }
     Ok(depth)
+}
+
+/// Levels of an 8-bit JPEG depth image read as no return: ringing at an object's outline
+/// reaches about 8 levels up from 0 (the cost is the last 3 % of the range).
+const JPEG_NO_RETURN_LEVELS: f64 = 8.0;
+
+/// Channel spread (8-bit levels) within which an RGB pixel still counts as grey: JPEG's
+/// chroma rounding moves grey pixels by a level or two.
+const GREY_SPREAD: u16 = 6;
+
+/// Depth stored as grey in three or four channels (many tools write grey JPEGs and PNGs as
+/// RGB) is read as one grey channel; an image whose channels really differ is colour, refused.
+fn as_grey(image: DynamicImage) -> Result<DynamicImage, String> {
+    fn spread_share<const N: usize, T: Copy + Into<u32>>(
+        pixels: impl Iterator<Item = [T; N]>,
+        tolerance: u32,
+    ) -> (f64, u32) {
+        let (mut off, mut total, mut widest) = (0usize, 0usize, 0u32);
+        for p in pixels {
+            let (lo, hi) = p[..3.min(N)]
+                .iter()
+                .map(|&c| c.into())
+                .fold((u32::MAX, 0), |(lo, hi), c| (lo.min(c), hi.max(c)));
+            let spread = hi - lo;
+            widest = widest.max(spread);
+            off += usize::from(spread > tolerance);
+            total += 1;
+        }
+        (off as f64 / total.max(1) as f64, widest)
+    }
+    // A grey image keeps nearly every pixel within the spread; a colour one has far more off.
+    const MAX_OFF_SHARE: f64 = 0.001;
+    let refuse = |share: f64, widest: u32, bits: u32| {
+        format!(
+            "a depth image must be one grey channel of 8 or 16 bits (or a 32-bit float TIFF); \
+             this one is colour: its channels differ by up to {widest} of {} levels on {:.1} % \
+             of the pixels (give a colour image with --colour)",
+            (1u32 << bits) - 1,
+            share * 100.0
+        )
+    };
+    let tolerance8 = u32::from(GREY_SPREAD);
+    let tolerance16 = tolerance8 * 257;
+    match image {
+        DynamicImage::ImageRgb8(img) => {
+            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance8);
+            if share > MAX_OFF_SHARE {
+                return Err(refuse(share, widest, 8));
+            }
+            Ok(DynamicImage::ImageLuma8(channel_median(&img)))
+        }
+        DynamicImage::ImageRgba8(img) => {
+            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance8);
+            if share > MAX_OFF_SHARE {
+                return Err(refuse(share, widest, 8));
+            }
+            Ok(DynamicImage::ImageLuma8(channel_median(&img)))
+        }
+        DynamicImage::ImageRgb16(img) => {
+            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance16);
+            if share > MAX_OFF_SHARE {
+                return Err(refuse(share, widest, 16));
+            }
+            Ok(DynamicImage::ImageLuma16(channel_zero(&img)))
+        }
+        DynamicImage::ImageRgba16(img) => {
+            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance16);
+            if share > MAX_OFF_SHARE {
+                return Err(refuse(share, widest, 16));
+            }
+            Ok(DynamicImage::ImageLuma16(channel_zero(&img)))
+        }
+        DynamicImage::ImageLumaA8(img) => Ok(DynamicImage::ImageLuma8(
+            DynamicImage::ImageLumaA8(img).to_luma8(),
+        )),
+        DynamicImage::ImageLumaA16(img) => Ok(DynamicImage::ImageLuma16(channel_zero(&img))),
+        other => Ok(other),
+    }
+}
+
+/// The middle of each pixel's three colour channels: a level of noise on one channel moves
+/// neither "no return" (0) nor any other level.
+fn channel_median<P: image::Pixel<Subpixel = u8>>(
+    img: &image::ImageBuffer<P, Vec<u8>>,
+) -> image::GrayImage {
+    image::ImageBuffer::from_fn(img.width(), img.height(), |x, y| {
+        let c = img.get_pixel(x, y).channels();
+        let (a, b, d) = (c[0], c[1], c[2]);
+        image::Luma([a.max(b).min(a.min(b).max(d))])
+    })
+}
+
+/// The first channel of a 16-bit image, exactly: a weighted grey of 16-bit depth units would
+/// round distances.
+fn channel_zero<P: image::Pixel<Subpixel = u16>>(
+    img: &image::ImageBuffer<P, Vec<u16>>,
+) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
+    image::ImageBuffer::from_fn(img.width(), img.height(), |x, y| {
+        image::Luma([img.get_pixel(x, y).channels()[0]])
+    })
 }
 
 fn open_image(path: &Path) -> Result<DynamicImage, ImportError> {
@@ -464,12 +569,16 @@ mod tests {
     fn colour_images_and_empty_depth_are_refused_by_name() {
         let dir = tmp();
         let rgb = dir.path().join("c.png");
-        RgbImage::new(4, 4).save(&rgb).unwrap();
+        RgbImage::from_fn(8, 8, |x, y| {
+            image::Rgb([(x * 30) as u8, (y * 30) as u8, 90])
+        })
+        .save(&rgb)
+        .unwrap();
         let err = read_depth(&rgb, &DepthScale::default())
             .unwrap_err()
             .to_string();
         assert!(
-            err.contains("c.png: pixels:") && err.contains("grey"),
+            err.contains("c.png: pixels:") && err.contains("grey") && err.contains("colour"),
             "{err}"
         );
         let empty = dir.path().join("e.png");
@@ -489,6 +598,93 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("j.png"), "{err}");
+    }
+
+    #[test]
+    fn grey_stored_in_colour_channels_reads_as_grey() {
+        let dir = tmp();
+        let scale = DepthScale {
+            near_mm: Some(600.0),
+            far_mm: Some(800.0),
+            ..DepthScale::default()
+        };
+        let level = |x: u32, y: u32| if x < 2 { 0 } else { (100 + x * 10 + y) as u8 };
+        let grey = dir.path().join("grey.png");
+        ImageBuffer::<Luma<u8>, Vec<u8>>::from_fn(8, 8, |x, y| Luma([level(x, y)]))
+            .save(&grey)
+            .unwrap();
+        let expected = read_depth(&grey, &scale).unwrap();
+        // A level or two apart on some pixels, as JPEG leaves them.
+        let rgb = dir.path().join("rgb.png");
+        RgbImage::from_fn(8, 8, |x, y| {
+            let v = level(x, y);
+            image::Rgb([v, v.saturating_add(((x + y) % 2) as u8), v])
+        })
+        .save(&rgb)
+        .unwrap();
+        let rgba = dir.path().join("rgba.png");
+        image::RgbaImage::from_fn(8, 8, |x, y| {
+            let v = level(x, y);
+            image::Rgba([v, v, v, 255])
+        })
+        .save(&rgba)
+        .unwrap();
+        for path in [&rgb, &rgba] {
+            let got = read_depth(path, &scale).unwrap();
+            for (a, b) in got.as_raw().iter().zip(expected.as_raw()) {
+                assert!(
+                    (a - b).abs() < 0.001,
+                    "{}: {a} m against {b} m",
+                    path.display()
+                );
+            }
+        }
+        // 16-bit grey in three channels keeps its exact units.
+        let rgb16 = dir.path().join("rgb16.png");
+        image::ImageBuffer::<image::Rgb<u16>, Vec<u16>>::from_fn(4, 4, |x, _| {
+            image::Rgb([700 + x as u16; 3])
+        })
+        .save(&rgb16)
+        .unwrap();
+        let d = read_depth(&rgb16, &DepthScale::default()).unwrap();
+        assert_eq!(d.get_pixel(3, 0).0[0], 0.703);
+    }
+
+    #[test]
+    fn jpeg_ringing_beside_no_return_is_a_hole_not_a_far_point() {
+        let dir = tmp();
+        let path = dir.path().join("d.jpg");
+        // A grey square on no return: JPEG leaves low levels around its outline.
+        let img = ImageBuffer::<Luma<u8>, Vec<u8>>::from_fn(64, 64, |x, y| {
+            Luma([if (13..45).contains(&x) && (13..45).contains(&y) {
+                150
+            } else {
+                0
+            }])
+        });
+        let rgb = DynamicImage::ImageLuma8(img).to_rgb8();
+        let mut file = File::create(&path).unwrap();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut file, 95)
+            .encode_image(&rgb)
+            .unwrap();
+        drop(file);
+        let scale = DepthScale {
+            near_mm: Some(600.0),
+            far_mm: Some(800.0),
+            ..DepthScale::default()
+        };
+        let d = read_depth(&path, &scale).unwrap();
+        let far_points = d.as_raw().iter().filter(|&&z| z > 0.78).count();
+        assert_eq!(
+            far_points, 0,
+            "JPEG ringing read as depth near the far limit"
+        );
+        let square = d
+            .as_raw()
+            .iter()
+            .filter(|&&z| (0.65..0.75).contains(&z))
+            .count();
+        assert!(square > 900, "{square} pixels of the 1024 of the square");
     }
 
     #[test]

@@ -12,7 +12,9 @@ mod flush;
 pub mod obb;
 mod occlusion;
 pub mod plane;
+pub mod resolution;
 pub mod segment;
+pub mod shelf;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -39,23 +41,60 @@ pub enum ImportError {
 pub struct Frame {
     pub depth: DepthImage,
     pub camera: Camera,
-    pub shelf: Shelf,
+    /// The compartment the camera looks into, when the set-up says; without it one is fitted
+    /// around what the frame shows ([`shelf::fit_around`]).
+    pub shelf: Option<Shelf>,
     /// Colour registered to the depth (same size, same pixels).
     pub rgb: Option<RgbImage>,
     /// Where the frame came from, kept in the scene's metadata.
     pub source: BTreeMap<String, serde_json::Value>,
 }
 
+impl Frame {
+    /// The compartment the frame is segmented in, the camera in its frame, and how far its
+    /// walls are to be trusted: the set-up's shelf, or one fitted around what the frame shows.
+    pub fn compartment(&self) -> (Shelf, Camera, segment::Walls) {
+        match self.shelf {
+            Some(shelf) => (shelf, self.camera, segment::Walls::Given),
+            None => match shelf::fit_around(&self.depth, &self.camera) {
+                Some((shelf, camera)) => (shelf, camera, segment::Walls::Seen),
+                None => (Shelf::default(), self.camera, segment::Walls::Seen),
+            },
+        }
+    }
+}
+
 /// Segments a frame and makes a scene of it. Objects are labelled `object-N`; support relations
 /// are left for an annotator or a predictor.
 pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segmentation) {
-    let seg = segment::segment(
-        &frame.depth,
-        frame.rgb.as_ref(),
-        &frame.camera,
-        &frame.shelf,
-        params,
-    );
+    let (shelf, camera, walls) = frame.compartment();
+    let k = resolution::factor(frame.depth.width(), frame.depth.height());
+    let seg = if k == 1 {
+        segment::segment_with_walls(
+            &frame.depth,
+            frame.rgb.as_ref(),
+            &camera,
+            &shelf,
+            walls,
+            params,
+        )
+    } else {
+        let colour = frame
+            .rgb
+            .as_ref()
+            .filter(|c| c.dimensions() == frame.depth.dimensions())
+            .map(|c| resolution::reduce_colour(c, k));
+        let mut seg = segment::segment_with_walls(
+            &resolution::reduce_depth(&frame.depth, k),
+            colour.as_ref(),
+            &resolution::reduce_camera(&camera, k),
+            &shelf,
+            walls,
+            params,
+        );
+        seg.masks = resolution::expand_masks(&seg.masks, &frame.depth, k, params.smoothing_jump);
+        seg
+    };
     let boxes2d = mask_boxes(&seg.masks);
     let objects = boxes2d
         .iter()
@@ -75,9 +114,16 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
     let rgb = frame
         .rgb
         .filter(|c| c.dimensions() == frame.depth.dimensions());
+    metadata.insert(
+        "shelf".into(),
+        json!(match walls {
+            segment::Walls::Given => "given",
+            segment::Walls::Seen => "fitted around the frame",
+        }),
+    );
     let scene = Scene {
-        camera: frame.camera,
-        shelf: frame.shelf,
+        camera,
+        shelf,
         depth: frame.depth,
         masks: seg.masks.clone(),
         rgb,

@@ -17,7 +17,7 @@ use super::colour::{goods_parts, same_part};
 use super::flush::split_flush_faces;
 use super::obb::{DecompositionParams, decompose, face_box};
 use super::occlusion::join_occluded;
-use super::plane::{FoundPlane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
+use super::plane::{FoundPlane, Plane, ShelfPlaneParams, find_shelf_planes, shelf_planes};
 use crate::scene::{Camera, DepthImage, LabelImage, ObjectId, OrientedBox, RgbImage, Shelf};
 
 /// Which way clusters are found once the shelf is gone.
@@ -789,12 +789,88 @@ fn organize(
     }
 }
 
-/// Segments a depth frame seen by `camera` into objects in `shelf`.
+/// Where a shelf's walls come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Walls {
+    /// The set-up gives the shelf: a plane found where one of its walls should be is that wall.
+    Given,
+    /// The shelf was fitted around the frame: a plane found where the points end is a wall only
+    /// when the frame shows it as one ([`seen_as_wall`]), never because it is the farthest or the
+    /// largest surface (box fronts at the far end of a cut-off depth range are not a back wall).
+    Seen,
+}
+
+/// Segments a depth frame seen by `camera` into objects in `shelf`, a shelf the set-up gives.
 pub fn segment(
     depth: &DepthImage,
     colour: Option<&RgbImage>,
     camera: &Camera,
     shelf: &Shelf,
+    params: &SegmentParams,
+) -> Segmentation {
+    segment_with_walls(depth, colour, camera, shelf, Walls::Given, params)
+}
+
+/// A wall's surface spans at least this share of the compartment along each of its own axes.
+const WALL_SPAN: f32 = 0.5;
+
+/// Most of a wall's image region that may show no return, or something behind the wall: a real
+/// wall is seen wherever nothing stands in front of it.
+const WALL_GAPS: f32 = 0.25;
+
+/// Whether the frame shows `plane` as a wall of the compartment `shelf`: its surface spans the
+/// compartment, and within the image region it covers every pixel is on it or in front of it.
+fn seen_as_wall(plane: &Plane, frame: &Organized, shelf: &Shelf, params: &SegmentParams) -> bool {
+    let w = frame.width;
+    let on: Vec<usize> = (0..frame.points.len())
+        .filter(|&i| {
+            frame.valid(i) && plane.signed_distance(&frame.points[i]).abs() <= params.plane_distance
+        })
+        .collect();
+    if on.len() < params.planes.min_inliers {
+        return false;
+    }
+    let spread = |mut v: Vec<f32>| -> (f32, f32) {
+        let n = v.len();
+        let (a, b) = (n / 50, n - 1 - n / 50);
+        v.select_nth_unstable_by(a, f32::total_cmp);
+        let lo = v[a];
+        v.select_nth_unstable_by(b, f32::total_cmp);
+        (lo, v[b])
+    };
+    let extent = [shelf.width as f32, shelf.depth as f32, shelf.height as f32];
+    for (k, &span) in extent.iter().enumerate() {
+        if plane.normal[k].abs() >= 0.5 {
+            continue;
+        }
+        let (lo, hi) = spread(on.iter().map(|&i| frame.points[i][k]).collect());
+        if hi - lo < WALL_SPAN * span {
+            return false;
+        }
+    }
+    let (x0, x1) = spread(on.iter().map(|&i| (i % w) as f32).collect());
+    let (y0, y1) = spread(on.iter().map(|&i| (i / w) as f32).collect());
+    let (mut gaps, mut area) = (0usize, 0usize);
+    for y in y0 as usize..=y1 as usize {
+        for x in x0 as usize..=x1 as usize {
+            let i = y * w + x;
+            area += 1;
+            let behind =
+                frame.valid(i) && plane.signed_distance(&frame.points[i]) < -params.plane_distance;
+            gaps += usize::from(!frame.valid(i) || behind);
+        }
+    }
+    (gaps as f32) <= WALL_GAPS * area as f32
+}
+
+/// Segments a depth frame seen by `camera` into objects in `shelf`, its walls trusted as
+/// `walls` says.
+pub fn segment_with_walls(
+    depth: &DepthImage,
+    colour: Option<&RgbImage>,
+    camera: &Camera,
+    shelf: &Shelf,
+    walls: Walls,
     params: &SegmentParams,
 ) -> Segmentation {
     let mut frame = organize(depth, colour, camera, params);
@@ -803,7 +879,10 @@ pub fn segment(
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
     let voxels = cloud::voxel_down_sample(&raw_cloud.points, params.voxel);
     let expected = shelf_planes(shelf.width as f32, shelf.depth as f32, shelf.height as f32);
-    let planes = find_shelf_planes(&voxels.centroids, &expected, &params.planes);
+    let mut planes = find_shelf_planes(&voxels.centroids, &expected, &params.planes);
+    if walls == Walls::Seen {
+        planes.retain(|found| seen_as_wall(&found.plane, &frame, shelf, params));
+    }
 
     let cos_plane = params.plane_normal_angle.cos();
     let foreground: Vec<bool> = (0..frame.points.len())
