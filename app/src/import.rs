@@ -11,7 +11,9 @@ use cairn_core::perception::bag::{self, BagSelection};
 use cairn_core::perception::cloud::{self, Bounds};
 use cairn_core::perception::cluster::euclidean_clusters;
 use cairn_core::perception::depth::{self, CameraFile, DepthScale};
-use cairn_core::perception::evaluate::{Tally, as_imported, evaluation_scene_seed, score_scene};
+use cairn_core::perception::evaluate::{
+    Tally, as_imported, evaluation_scene_seed, match_returned, score_scene,
+};
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
 use cairn_core::render::{NoiseModel, Packaging};
@@ -315,6 +317,178 @@ pub struct EvalSegmentationArgs {
     /// How many of the worst scenes `--save-worst` writes (and the JSON lists).
     #[arg(long, default_value_t = 5)]
     worst: usize,
+    /// Score real frames instead: every scene folder under DIR that holds a `frame.json` (how
+    /// to import its frame) is imported again and compared with its masks, taken as ground truth.
+    #[arg(long, value_name = "DIR")]
+    real: Option<PathBuf>,
+}
+
+/// How a real evaluation frame is imported: `frame.json` beside the annotated scene, its paths
+/// relative to that folder.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FrameFile {
+    depth: PathBuf,
+    #[serde(default)]
+    colour: Option<PathBuf>,
+    #[serde(default)]
+    intrinsics: Option<PathBuf>,
+    #[serde(default = "one")]
+    scale: f64,
+    #[serde(default)]
+    near: Option<f64>,
+    #[serde(default)]
+    far: Option<f64>,
+    #[serde(default)]
+    invert: bool,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The scene folders under `dir` (itself included) that hold a `frame.json`, sorted.
+fn real_frames(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        if d.join("frame.json").is_file() {
+            found.push(d.clone());
+        }
+        let entries =
+            std::fs::read_dir(&d).with_context(|| format!("cannot read {}", d.display()))?;
+        for entry in entries {
+            let path = entry?.path();
+            if path.is_dir() {
+                stack.push(path);
+            }
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+fn eval_real(dir: &Path, args: &EvalSegmentationArgs) -> Result<()> {
+    let params = params_for(args.method, &args.set)?;
+    let folders = real_frames(dir)?;
+    if folders.is_empty() {
+        bail!(
+            "{}: no scene folder with a frame.json under it",
+            dir.display()
+        );
+    }
+    let bar = progress::bar(folders.len() as u64, "frames");
+    let scored: Vec<Result<serde_json::Value>> = folders
+        .par_iter()
+        .map(|folder| {
+            let frame_path = folder.join("frame.json");
+            let text = std::fs::read_to_string(&frame_path)
+                .with_context(|| format!("cannot read {}", frame_path.display()))?;
+            let de = &mut serde_json::Deserializer::from_str(&text);
+            let file: FrameFile = serde_path_to_error::deserialize(de).map_err(|e| {
+                anyhow::anyhow!("{}: {}: {}", frame_path.display(), e.path(), e.inner())
+            })?;
+            let args = FrameArgs {
+                file: folder.join(&file.depth),
+                intrinsics: file.intrinsics.map(|p| folder.join(p)),
+                scale: file.scale,
+                near: file.near,
+                far: file.far,
+                invert: file.invert,
+                colour: file.colour.map(|p| folder.join(p)),
+                topic: None,
+                colour_topic: None,
+                frame: None,
+                time: None,
+                method: params.method,
+                set: Vec::new(),
+            };
+            let (frame, _) = read_frame(&args)?;
+            let truth = scene::load(folder)?;
+            let (found, _) = scene_from_frame(frame, &params);
+            if truth.masks.dimensions() != found.masks.dimensions() {
+                bail!(
+                    "{}: masks: the annotation is {:?}, the frame {:?}",
+                    folder.display(),
+                    truth.masks.dimensions(),
+                    found.masks.dimensions()
+                );
+            }
+            let scores = match_returned(&truth.masks, &found.masks, &found.depth);
+            bar.inc(1);
+            let source = folder
+                .strip_prefix(dir)
+                .ok()
+                .and_then(|p| p.parent())
+                .map(|p| p.display().to_string())
+                .unwrap_or_default();
+            Ok(json!({
+                "scene": folder.display().to_string(),
+                "source": source,
+                "found": scores.predicted,
+                "true": scores.matches.len(),
+                "mean_iou": scores.mean_iou(),
+                "ious": scores.matches.iter().map(|m| m.iou).collect::<Vec<_>>(),
+                "joined": scores.joined,
+                "split": scores.split,
+            }))
+        })
+        .collect();
+    bar.finish_and_clear();
+    let per_frame = scored.into_iter().collect::<Result<Vec<_>>>()?;
+    let summary = |frames: &[&serde_json::Value]| {
+        let right = frames.iter().filter(|f| f["found"] == f["true"]).count();
+        let ious: Vec<f64> = frames
+            .iter()
+            .flat_map(|f| f["ious"].as_array().cloned().unwrap_or_default())
+            .filter_map(|v| v.as_f64())
+            .collect();
+        json!({
+            "frames": frames.len(),
+            "count_right": right as f64 / frames.len().max(1) as f64,
+            "mean_mask_iou": ious.iter().sum::<f64>() / ious.len().max(1) as f64,
+            "objects": ious.len(),
+        })
+    };
+    let all: Vec<&serde_json::Value> = per_frame.iter().collect();
+    let mut doc = summary(&all);
+    let mut sources: BTreeMap<String, Vec<&serde_json::Value>> = BTreeMap::new();
+    for f in &per_frame {
+        sources
+            .entry(f["source"].as_str().unwrap_or("").to_string())
+            .or_default()
+            .push(f);
+    }
+    doc["per_source"] = sources
+        .iter()
+        .map(|(name, frames)| {
+            let mut s = summary(frames);
+            s["source"] = json!(name);
+            s
+        })
+        .collect();
+    doc["method"] = json!(params.method.name());
+    doc["per_frame"] = json!(per_frame);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        for f in &per_frame {
+            println!(
+                "{}: {} found, {} true, mean IoU {:.3}",
+                f["scene"].as_str().unwrap_or(""),
+                f["found"],
+                f["true"],
+                f["mean_iou"].as_f64().unwrap_or(0.0)
+            );
+        }
+        println!(
+            "{} frames: count right in {:.1} %, mean mask IoU {:.3}",
+            doc["frames"],
+            doc["count_right"].as_f64().unwrap_or(0.0) * 100.0,
+            doc["mean_mask_iou"].as_f64().unwrap_or(0.0)
+        );
+    }
+    Ok(())
 }
 
 /// The generated scene `k` of an evaluation: arrangements in the papers' proportions
@@ -342,6 +516,9 @@ fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::
 }
 
 pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
+    if let Some(dir) = &args.real {
+        return eval_real(dir, args);
+    }
     let params = params_for(args.method, &args.set)?;
     let bar = progress::bar(args.scenes as u64, "scenes");
     let results: Vec<_> = (0..args.scenes)

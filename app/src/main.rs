@@ -3,6 +3,7 @@
 //! only place that turns core errors into exit codes and one-line messages.
 
 mod args;
+mod correct;
 mod dispatch;
 mod import;
 mod inspect;
@@ -57,6 +58,9 @@ enum Command {
     /// Score segmentation on generated scenes with sensor noise: mask IoU, object counts, box
     /// errors, arrangement classes.
     EvalSegmentation(import::EvalSegmentationArgs),
+    /// Correct a scene's segmentation (merge, split, erase, paint, delete, label) from a list
+    /// of corrections; the scene keeps who made each and when.
+    Correct(correct::CorrectArgs),
     /// Write a training dataset for the learned collapse predictor: generated scenes, collapse
     /// labels from the physics twin.
     Dataset(model::DatasetArgs),
@@ -171,6 +175,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Generate(args) => scenes::generate(&args),
         Command::Import(args) => import::import(&args),
         Command::EvalSegmentation(args) => import::eval_segmentation(&args),
+        Command::Correct(args) => correct::run(&args),
         Command::Bench(BenchCommand::Import(args)) => import::bench_import(&args),
         Command::Bench(BenchCommand::Predict(args)) => model::bench_predict(&args),
         Command::Inspect { scene, json } => inspect::run(&scene, json),

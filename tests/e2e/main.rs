@@ -3,6 +3,7 @@
 mod import;
 mod model;
 mod plan;
+mod real;
 mod record;
 mod robot;
 mod scenes;

@@ -189,6 +189,21 @@ pub struct BoxScore {
 /// pixel with no return shows nothing to segmentation, which keeps an object by the same
 /// count of the pixels it labels; counting the sensor's holes too would ask for objects whose
 /// every returned pixel is found and still falls short.
+/// Masks scored where the camera returned depth only: an annotator's outline and a
+/// segmentation's filled holes may both cover pixels with no return, and neither is evidence.
+pub fn match_returned(truth: &LabelImage, found: &LabelImage, depth: &DepthImage) -> MaskScores {
+    let seen = |masks: &LabelImage| {
+        let mut out = masks.clone();
+        for (px, &z) in out.iter_mut().zip(depth.as_raw()) {
+            if !(z > 0.0) {
+                *px = 0;
+            }
+        }
+        out
+    };
+    match_masks(&seen(truth), &seen(found))
+}
+
 pub fn visible_truth(masks: &LabelImage, depth: &DepthImage, min_pixels: usize) -> LabelImage {
     let mut area: HashMap<ObjectId, usize> = HashMap::new();
     for (&t, &d) in masks.as_raw().iter().zip(depth.as_raw()) {

@@ -6,6 +6,7 @@ pub mod bag;
 pub mod cloud;
 pub mod cluster;
 mod colour;
+pub mod correct;
 pub mod depth;
 pub mod evaluate;
 mod flush;
@@ -107,6 +108,7 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
         .collect();
     let mut metadata = frame.source;
     metadata.insert("segmentation".into(), json!(params.method.name()));
+    metadata.insert("masks".into(), json!({"source": "found"}));
     metadata.insert(
         "shelf_planes".into(),
         json!(seg.planes.iter().map(|p| p.name).collect::<Vec<_>>()),

@@ -2308,6 +2308,19 @@ fn fill_holes(masks: &mut LabelImage, depth: &DepthImage, passes: usize) {
 
 /// The PCA box of each object's points, thickened away from the camera when the camera saw
 /// only its front.
+/// The oriented box of every object of `masks` (a frame's own size), fitted as segmentation
+/// fits them: for masks an operator corrected.
+pub fn boxes_of_masks(
+    depth: &DepthImage,
+    camera: &Camera,
+    shelf: &Shelf,
+    masks: &LabelImage,
+    params: &SegmentParams,
+) -> BTreeMap<ObjectId, OrientedBox> {
+    let frame = organize(depth, None, camera, params);
+    object_boxes(masks, &frame, camera, shelf, params)
+}
+
 fn object_boxes(
     masks: &LabelImage,
     frame: &Organized,
