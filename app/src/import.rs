@@ -140,6 +140,7 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
             depth: found.depth,
             camera,
             shelf,
+            range_limit: None,
             rgb: found.colour.filter(|c| {
                 let same = c.width() == camera.width && c.height() == camera.height;
                 if !same {
@@ -222,6 +223,11 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
             depth,
             camera,
             shelf,
+            // An 8-bit image over a range holds nothing beyond its far end.
+            range_limit: match (args.near, args.far) {
+                (Some(a), Some(b)) => Some((a.max(b) / 1000.0) as f32),
+                _ => None,
+            },
             rgb,
             source,
         },
@@ -555,6 +561,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
                 depth: as_imported(&scene.depth),
                 camera: scene.camera,
                 shelf: Some(scene.shelf),
+                range_limit: None,
                 rgb: scene.rgb.clone(),
                 source: BTreeMap::from([(
                     "source".to_string(),

@@ -788,7 +788,29 @@ fn face_grid(
     for y in y0.saturating_sub(my)..(y1 + my + 1).min(h) {
         for x in x0.saturating_sub(mx)..(x1 + mx + 1).min(w) {
             let i = y * w + x;
-            if !frame.valid(i) || in_face(i) {
+            if in_face(i) {
+                continue;
+            }
+            if !frame.valid(i) {
+                // Under a range limit, no return where the line of sight meets the plane well
+                // short of the limit means nothing stood there: the plane's surface would have
+                // returned. (A face too dark to return is the face's own hole, which lies
+                // inside its parts' rectangles and explains no cut.)
+                let Some(limit) = frame.range_limit else {
+                    continue;
+                };
+                let ray =
+                    (frame.unproject.point(x as f32, y as f32, 1.0) - frame.eye).cast::<f64>();
+                let along = normal.dot(&ray);
+                if along.abs() < 1e-9 {
+                    continue;
+                }
+                let t = normal.dot(&(centroid - eye)) / along;
+                if t > 0.0 && t < f64::from(limit) - depth {
+                    if let Some(c) = index(&to_grid(&(eye + ray * t))) {
+                        grid.cells[c].open += 1;
+                    }
+                }
                 continue;
             }
             let p = frame.points[i].cast::<f64>();

@@ -45,6 +45,9 @@ pub struct Frame {
     /// The compartment the camera looks into, when the set-up says; without it one is fitted
     /// around what the frame shows ([`shelf::fit_around`]).
     pub shelf: Option<Shelf>,
+    /// The farthest depth (metres) the frame's encoding can hold, where it has one (an 8-bit
+    /// image over a known range): nothing beyond it was returned.
+    pub range_limit: Option<f32>,
     /// Colour registered to the depth (same size, same pixels).
     pub rgb: Option<RgbImage>,
     /// Where the frame came from, kept in the scene's metadata.
@@ -77,6 +80,7 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
             &camera,
             &shelf,
             walls,
+            frame.range_limit,
             params,
         )
     } else {
@@ -91,6 +95,7 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
             &resolution::reduce_camera(&camera, k),
             &shelf,
             walls,
+            frame.range_limit,
             params,
         );
         seg.masks = resolution::expand_masks(&seg.masks, &frame.depth, k, params.smoothing_jump);

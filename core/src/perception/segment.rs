@@ -485,6 +485,11 @@ pub(super) struct Organized {
     /// The part of a patch of several goods each pixel is on (see [`goods_parts`]), when
     /// region growing runs again to keep such patches' parts apart.
     parts: Option<Vec<u32>>,
+    /// Each pixel's line of sight, for pixels with no return too.
+    pub(super) unproject: cloud::Unprojection,
+    /// The farthest depth the frame's encoding holds (an 8-bit image over a known range), when
+    /// there is one: a pixel with no return then saw nothing nearer, or a surface too dark.
+    pub(super) range_limit: Option<f32>,
 }
 
 impl Organized {
@@ -786,6 +791,8 @@ fn organize(
             .map(chromaticity),
         pixel_colour: params.colour_jump > 0.0,
         parts: None,
+        unproject,
+        range_limit: None,
     }
 }
 
@@ -808,7 +815,7 @@ pub fn segment(
     shelf: &Shelf,
     params: &SegmentParams,
 ) -> Segmentation {
-    segment_with_walls(depth, colour, camera, shelf, Walls::Given, params)
+    segment_with_walls(depth, colour, camera, shelf, Walls::Given, None, params)
 }
 
 /// A wall's surface spans at least this share of the compartment along each of its own axes.
@@ -864,16 +871,19 @@ fn seen_as_wall(plane: &Plane, frame: &Organized, shelf: &Shelf, params: &Segmen
 }
 
 /// Segments a depth frame seen by `camera` into objects in `shelf`, its walls trusted as
-/// `walls` says.
+/// `walls` says; `range_limit` is the farthest depth (metres) the frame's encoding holds, where
+/// there is one.
 pub fn segment_with_walls(
     depth: &DepthImage,
     colour: Option<&RgbImage>,
     camera: &Camera,
     shelf: &Shelf,
     walls: Walls,
+    range_limit: Option<f32>,
     params: &SegmentParams,
 ) -> Segmentation {
     let mut frame = organize(depth, colour, camera, params);
+    frame.range_limit = range_limit;
     let bounds = Bounds::around(shelf, params.margin, params.front_reach);
     // The shelf's planes, found by RANSAC on the down-sampled cloud inside the pass-through box.
     let raw_cloud = cloud::pass_through(&cloud::from_depth(depth, camera), &bounds);
