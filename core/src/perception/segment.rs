@@ -646,8 +646,8 @@ const DOMINANT_SHARE: f32 = 0.8;
 const COLOUR_JOIN: f32 = 0.04;
 
 /// Default of `SegmentParams::colour_split`: the least value of the plateau that seeds 1 to 5
-/// of the evaluation give (docs/import.md), well short of 1, where print stops counting as
-/// print.
+/// of the evaluation give (0.3 to 0.5 put the same scenes right), well short of 1, where print
+/// stops counting as print.
 const COLOUR_SPLIT: f32 = 0.3;
 
 /// Whether two dominant colours (see [`Organized::dominant_colours`]) belong to two objects;
@@ -670,8 +670,8 @@ const MIN_BRIGHTNESS: f32 = 60.0;
 
 /// Default of `SegmentParams::colour_jump`.
 /// Off: printed packaging has colour edges inside its faces, and a face split by colour never
-/// joins again (its pieces are parallel). Cells whose goods are plain-coloured turn it on;
-/// docs/import.md gives the value and what it gains.
+/// joins again (its pieces are parallel). Cells whose goods are plain-coloured turn it on
+/// (0.04 measured best on plain generated goods).
 const COLOUR_JUMP: f32 = 0.0;
 
 fn chromaticity(colour: &RgbImage) -> Vec<[f32; 2]> {
