@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use cairn_core::perception::SegmentParams;
-use cairn_core::perception::correct::{Correction, correct};
+use cairn_core::perception::correct::{Correction, correct, record};
 use cairn_core::scene;
 use clap::Args;
 use serde_json::json;
@@ -39,36 +39,14 @@ pub fn run(args: &CorrectArgs) -> Result<()> {
     let params = SegmentParams::default();
     let at = chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Secs, true);
     let mut made = Vec::new();
-    let mut log = Vec::new();
     for (k, edit) in edits.iter().enumerate() {
         // All or nothing: a refused correction leaves the folder as it was.
         match correct(&mut scene, edit, &params) {
             Ok(id) => made.extend(id),
             Err(e) => bail!("{}: [{k}]: {e}; nothing was written", args.edits.display()),
         }
-        let mut entry = serde_json::to_value(edit)?;
-        entry["by"] = json!(args.by);
-        entry["at"] = json!(at);
-        log.push(entry);
     }
-    let provenance = scene
-        .metadata
-        .entry("masks".to_string())
-        .or_insert_with(|| json!({}));
-    if !provenance.is_object() {
-        *provenance = json!({});
-    }
-    provenance["source"] = json!("corrected");
-    let history = provenance
-        .as_object_mut()
-        .expect("made an object above")
-        .entry("corrections")
-        .or_insert_with(|| json!([]));
-    if let Some(list) = history.as_array_mut() {
-        list.extend(log);
-    } else {
-        *history = json!(log);
-    }
+    record(&mut scene, &edits, &args.by, &at);
     let out = args.out.as_ref().unwrap_or(&args.scene);
     scene::save(&scene, out).with_context(|| format!("cannot write {}", out.display()))?;
     if args.json {

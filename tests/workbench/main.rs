@@ -598,3 +598,228 @@ fn main_view_snapshot() {
     );
     h.snapshot_options("main_view", &options);
 }
+
+/// Clicks the scene view at image pixel (`x`, `y`).
+fn click_pixel(h: &mut Harness<'_, Workbench>, x: f32, y: f32) {
+    let view = h.get_by_label("Scene view").rect();
+    let scene = h.state().shown_state().unwrap().scene;
+    let (w, hgt) = (scene.camera.width as f32, scene.camera.height as f32);
+    let scale = (view.width() / w).min(view.height() / hgt);
+    let origin = view.center() - egui::vec2(w * scale, hgt * scale) / 2.0;
+    let pos = origin + egui::vec2((x + 0.5) * scale, (y + 0.5) * scale);
+    h.hover_at(pos);
+    h.run_steps(1);
+    for pressed in [true, false] {
+        h.event(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.run_steps(1);
+    }
+    h.run_steps(1);
+}
+
+fn object_ids(h: &Harness<'_, Workbench>) -> Vec<ObjectId> {
+    let scene = h.state().shown_state().unwrap().scene;
+    scene.objects.iter().map(|o| o.id).collect()
+}
+
+/// A real frame (test_001 of the annotated set: three boxes stacked on the left, one lying on
+/// them, one leaning on the right), copied so that saving writes nowhere shared.
+fn real_frame_copy(tmp: &Path) -> std::path::PathBuf {
+    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/real/collapse-net/test_001");
+    let to = tmp.join("test_001");
+    std::fs::create_dir(&to).unwrap();
+    for name in ["scene.json", "depth.png", "masks.png"] {
+        std::fs::copy(from.join(name), to.join(name)).unwrap();
+    }
+    to
+}
+
+#[test]
+fn segmentation_is_corrected_on_the_scene_view_undone_and_saved() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = real_frame_copy(tmp.path());
+    let settings = Settings {
+        annotator: "ada".into(),
+        ..Settings::default()
+    };
+    let mut h = harness(Workbench::new(settings, Some(&dir), None));
+    settle(&mut h);
+    assert_eq!(object_ids(&h), [1, 2, 3, 4, 5]);
+    let first_state = h.state().shown_state().unwrap().id;
+    h.get_by_label("Correct segmentation").click();
+    h.run_steps(2);
+
+    // Merge: the two thin boxes on top of the stack become one.
+    h.get_by_label("Merge").click();
+    h.run_steps(1);
+    click_object(&mut h, 1);
+    click_object(&mut h, 2);
+    assert_eq!(object_ids(&h), [1, 3, 4, 5]);
+    let merged = h.state().shown_state().unwrap();
+    assert_ne!(merged.id, first_state, "a correction is a new scene state");
+    // Heatmaps and support are derived again for the corrected masks.
+    settle(&mut h);
+    let analysis = h.state().ready_analysis(&merged).expect("analysed again");
+    assert_eq!(analysis.predictions.len(), 4);
+
+    // Undo and redo, by button and by key.
+    h.get_by_label("Undo correction").click();
+    h.run_steps(1);
+    assert_eq!(object_ids(&h), [1, 2, 3, 4, 5]);
+    h.get_by_label("Redo correction").click();
+    h.run_steps(1);
+    assert_eq!(object_ids(&h), [1, 3, 4, 5]);
+
+    // Split it again along the seam between the two (y = 297 in the image, across the stack).
+    h.get_by_label("Split").click();
+    h.run_steps(1);
+    click_pixel(&mut h, 180.0, 297.5);
+    click_pixel(&mut h, 240.0, 297.5);
+    // The cut-off part takes the next free id.
+    assert_eq!(object_ids(&h), [1, 3, 4, 5, 6]);
+    let scene = h.state().shown_state().unwrap().scene;
+    let above = scene.masks.get_pixel(180, 285).0[0];
+    let below = scene.masks.get_pixel(180, 310).0[0];
+    assert!(
+        above != 0 && below != 0 && above != below,
+        "{above} {below}"
+    );
+
+    // Delete the box on the right, then paint it back from an outline around it.
+    h.get_by_label("Delete").click();
+    h.run_steps(1);
+    click_object(&mut h, 5);
+    assert_eq!(object_ids(&h), [1, 3, 4, 6]);
+    h.get_by_label("Paint").click();
+    h.run_steps(1);
+    // Right of the stack's bottom box, which ends at x = 317.
+    for (x, y) in [
+        (320.0, 200.0),
+        (480.0, 200.0),
+        (480.0, 365.0),
+        (320.0, 365.0),
+    ] {
+        click_pixel(&mut h, x, y);
+    }
+    h.get_by_label("Apply outline").click();
+    h.run_steps(1);
+    assert_eq!(object_ids(&h), [1, 3, 4, 6, 7]);
+    let scene = h.state().shown_state().unwrap().scene;
+    let painted = scene.object(7).unwrap().bbox;
+    assert!(painted.x >= 320 && painted.width > 140, "{painted:?}");
+    assert!(h.state().correct.dirty);
+
+    // Saving writes the masks and the provenance of every correction still applied.
+    h.get_by_label("Save masks").click();
+    h.run_steps(1);
+    assert!(!h.state().correct.dirty, "{:?}", h.state().correct.message);
+    let saved = cairn_core::scene::load(&dir).unwrap();
+    assert_eq!(saved.objects.len(), 5);
+    let masks = &saved.metadata["masks"];
+    assert_eq!(masks["source"], "corrected");
+    let ops: Vec<&str> = masks["corrections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["op"].as_str().unwrap())
+        .collect();
+    assert_eq!(ops, ["merge", "split", "delete", "paint"]);
+    assert_eq!(masks["corrections"][0]["by"], "ada");
+}
+
+#[test]
+fn corrected_masks_are_asked_about_before_leaving() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = real_frame_copy(tmp.path());
+    let mut h = harness(Workbench::new(Settings::default(), Some(&dir), None));
+    settle(&mut h);
+    h.get_by_label("Correct segmentation").click();
+    h.run_steps(2);
+    h.get_by_label("Delete").click();
+    h.run_steps(1);
+    click_object(&mut h, 3);
+    assert!(h.state().has_unsaved_work());
+    h.state_mut().open_text = scene_dir("default").display().to_string();
+    h.get_by_label("Open").click();
+    h.run_steps(2);
+    h.get_by_label("The scene has corrected masks that are not saved.");
+    h.get_by_role_and_label(egui::Role::Button, "Cancel")
+        .click();
+    h.run_steps(1);
+    assert_eq!(object_ids(&h), [1, 2, 4, 5]);
+}
+
+/// Writes docs/correcting-a-real-frame.png, the picture docs/import.md shows: a real frame's
+/// corrected masks with an outline being drawn. Run on purpose, with
+/// `cargo test --workspace --test workbench -- --ignored docs_picture`.
+#[test]
+#[ignore = "writes the docs picture"]
+fn docs_picture_of_correcting_a_real_frame() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = real_frame_copy(tmp.path());
+    let wb = Workbench::new(Settings::default(), Some(&dir), None);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 860.0))
+        .wgpu()
+        .build_ui_state(|ui, wb: &mut Workbench| wb.ui(ui), wb);
+    settle(&mut h);
+    h.get_by_label("Correct segmentation").click();
+    h.run_steps(2);
+    h.get_by_label("Merge").click();
+    h.run_steps(1);
+    click_object(&mut h, 1);
+    click_object(&mut h, 2);
+    h.get_by_label("Paint").click();
+    h.run_steps(1);
+    for (x, y) in [(330.0, 215.0), (470.0, 235.0), (440.0, 360.0)] {
+        click_pixel(&mut h, x, y);
+    }
+    settle(&mut h);
+    h.run_steps(4);
+    let image = h.render().expect("rendered");
+    image
+        .save(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/correcting-a-real-frame.png"))
+        .unwrap();
+}
+
+#[test]
+fn mask_corrections_a_crash_left_unsaved_are_made_again_on_restore() {
+    use cairn_app::workbench::autosave::Autosave;
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = real_frame_copy(tmp.path());
+    let file = tmp.path().join("autosave.json");
+    let start = |file: &Path| {
+        harness(
+            Workbench::new(Settings::default(), Some(&dir), None)
+                .with_autosave(Autosave::at(file.to_path_buf())),
+        )
+    };
+    let mut h = start(&file);
+    settle(&mut h);
+    h.get_by_label("Correct segmentation").click();
+    h.run_steps(2);
+    h.get_by_label("Merge").click();
+    h.run_steps(1);
+    click_object(&mut h, 1);
+    click_object(&mut h, 2);
+    h.run_steps(2);
+    assert!(
+        file.exists(),
+        "the correction is on disk as soon as it is made"
+    );
+    let masks_on_disk = std::fs::read(dir.join("masks.png")).unwrap();
+    drop(h);
+    let mut h = start(&file);
+    h.run_steps(2);
+    h.get_by_label("Unsaved work from last time");
+    h.get_by_role_and_label(egui::Role::Button, "Restore")
+        .click();
+    settle(&mut h);
+    assert_eq!(object_ids(&h), [1, 3, 4, 5]);
+    assert!(h.state().correct.dirty, "made again, still unsaved");
+    assert_eq!(std::fs::read(dir.join("masks.png")).unwrap(), masks_on_disk);
+}

@@ -1,9 +1,10 @@
-//! Work in progress kept on disk as it changes: the plan under edit and annotations not yet
-//! saved, with the scene they belong to. A crash then loses none of it, and the next start
+//! Work in progress kept on disk as it changes: the plan under edit, annotations and mask
+//! corrections not yet saved, with the scene they belong to. A crash then loses none of it, and the next start
 //! offers it back. The file goes away once nothing is unsaved (saved, or left on purpose).
 
 use std::path::{Path, PathBuf};
 
+use cairn_core::perception::correct::Correction;
 use cairn_core::scene::ObjectId;
 use serde::{Deserialize, Serialize};
 
@@ -23,6 +24,9 @@ pub struct Snapshot {
     pub plan_path: String,
     /// (supporter, supported) as the annotator had them.
     pub annotations: Option<Vec<(ObjectId, ObjectId)>>,
+    /// Corrections to the masks not yet saved, in order, to be made again on the scene as saved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corrections: Option<Vec<Correction>>,
 }
 
 impl Snapshot {
@@ -40,6 +44,7 @@ impl Snapshot {
             plan,
             plan_path,
             annotations,
+            corrections: None,
         }
     }
 
@@ -55,6 +60,9 @@ impl Snapshot {
         }
         if let Some(a) = &self.annotations {
             what.push(format!("{} support relations not saved", a.len()));
+        }
+        if let Some(c) = &self.corrections {
+            what.push(format!("{} mask corrections not saved", c.len()));
         }
         format!(
             "{} on {scene} (as of {})",

@@ -10,6 +10,7 @@ pub mod annotate;
 pub mod approve;
 pub mod autosave;
 pub mod colours;
+pub mod correct;
 pub mod document;
 pub mod graph_panel;
 pub mod jobs;
@@ -165,6 +166,7 @@ pub struct Workbench {
     pub orbit: view3d::Orbit,
     pub plan: plan_panel::PlanPanel,
     pub annotate: annotate::Annotator,
+    pub correct: correct::Corrector,
     pub approve: approve::Approval,
     pub robot: robot::RobotLink,
     pub open_text: String,
@@ -192,6 +194,7 @@ impl Workbench {
             orbit: Default::default(),
             plan: Default::default(),
             annotate: Default::default(),
+            correct: Default::default(),
             approve: Default::default(),
             robot: Default::default(),
             open_text: String::new(),
@@ -271,19 +274,23 @@ impl Workbench {
         self.plan = plan_panel::PlanPanel::default();
         self.plan.path_text = path_text;
         self.annotate.start(&doc.state.scene);
+        self.correct.start();
         self.doc = Some(doc);
     }
 
     /// Whether anything the user made is not saved yet.
     pub fn has_unsaved_work(&self) -> bool {
-        self.plan.dirty || self.annotate.dirty
+        self.plan.dirty || self.annotate.dirty || self.correct.dirty
     }
 
     /// The scene state on screen: after the plan step being looked at, or as loaded (always so
     /// while annotating: labels belong to the scene as recorded).
     pub fn shown_state(&self) -> Option<State> {
         let doc = self.doc.as_ref()?;
-        let stepped = self.plan.shown_state().filter(|_| !self.annotate.active);
+        let stepped = self
+            .plan
+            .shown_state()
+            .filter(|_| !self.annotate.active && !self.correct.active);
         Some(stepped.cloned().unwrap_or_else(|| doc.state.clone()))
     }
 
@@ -514,6 +521,8 @@ impl Workbench {
         self.overlay_controls(ui);
         ui.separator();
         // The annotator works through a folder and needs no plan: their controls come first.
+        correct::ui(self, ui);
+        ui.separator();
         annotate::ui(self, ui, ctx);
         ui.separator();
         ui.heading("Plan");
@@ -634,9 +643,20 @@ impl Workbench {
             plan: self.plan.editor.as_ref().map(|e| e.plan()),
             annotations: self.annotate.active.then_some(&self.annotate.relations[..]),
             pending_supporter: self.annotate.pending,
+            sketch: self.correct.sketch(),
         };
         let out = self.scene_view.ui(ui, &input);
-        if let Some(clicked) = out.clicked {
+        if self.correct.active {
+            if let Some((x, y)) = out.clicked_pixel {
+                ctx.request_repaint();
+                if let Some(c) = self
+                    .correct
+                    .click([f64::from(x), f64::from(y)], out.clicked)
+                {
+                    correct::apply(self, c);
+                }
+            }
+        } else if let Some(clicked) = out.clicked {
             // The panels drawn before this one show the click on the next frame.
             ctx.request_repaint();
             if self.annotate.active {
@@ -700,11 +720,20 @@ impl Workbench {
         let redo = KeyboardShortcut::new(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z);
         let undo = KeyboardShortcut::new(Modifiers::COMMAND, Key::Z);
         // Redo first: its shortcut contains undo's.
+        // While correcting, undo and redo are the masks'.
         if ctx.input_mut(|i| i.consume_shortcut(&redo)) {
-            plan_panel::redo(self, ctx);
+            if self.correct.active {
+                correct::redo(self);
+            } else {
+                plan_panel::redo(self, ctx);
+            }
         }
         if ctx.input_mut(|i| i.consume_shortcut(&undo)) {
-            plan_panel::undo(self, ctx);
+            if self.correct.active {
+                correct::undo(self);
+            } else {
+                plan_panel::undo(self, ctx);
+            }
         }
         let (left, right, space, page_up, page_down) = ctx.input(|i| {
             (
@@ -746,6 +775,12 @@ impl Workbench {
                 return;
             }
         }
+        if self.correct.dirty {
+            correct::save(self);
+            if self.correct.dirty {
+                return;
+            }
+        }
         self.open(&next);
     }
 
@@ -771,13 +806,16 @@ impl Workbench {
             .then(|| self.plan.editor.as_ref().map(|e| e.plan().to_json()))
             .flatten();
         let annotations = self.annotate.dirty.then(|| self.annotate.relations.clone());
-        (plan.is_some() || annotations.is_some()).then(|| {
-            autosave::Snapshot::new(
+        let corrections = self.correct.dirty.then(|| self.correct.applied.clone());
+        (plan.is_some() || annotations.is_some() || corrections.is_some()).then(|| {
+            let mut snapshot = autosave::Snapshot::new(
                 (!doc.built_in).then(|| doc.dir.clone()),
                 plan,
                 self.plan.path_text.clone(),
                 annotations,
-            )
+            );
+            snapshot.corrections = corrections;
+            snapshot
         })
     }
 
@@ -804,6 +842,10 @@ impl Workbench {
                 Ok(doc) => self.set_document(doc),
                 Err(e) => self.error = Some(e),
             },
+        }
+        // Corrections first: annotations and the plan name the corrected objects.
+        for correction in snapshot.corrections.into_iter().flatten() {
+            correct::apply(self, correction);
         }
         if let Some(relations) = snapshot.annotations {
             self.annotate.relations = relations;
@@ -876,6 +918,9 @@ impl Workbench {
         if self.annotate.dirty {
             ui.label("The scene has annotations that are not saved.");
         }
+        if self.correct.dirty {
+            ui.label("The scene has corrected masks that are not saved.");
+        }
     }
 
     /// Saves the plan and the annotations, each where its panel says; a failure shows in the
@@ -886,6 +931,9 @@ impl Workbench {
         }
         if self.annotate.dirty {
             annotate::save(self);
+        }
+        if self.correct.dirty {
+            correct::save(self);
         }
     }
 
@@ -917,6 +965,7 @@ impl Workbench {
                     // Left on purpose: the autosave goes too.
                     self.plan.dirty = false;
                     self.annotate.dirty = false;
+                    self.correct.dirty = false;
                     self.quit(ctx);
                 }
                 if ui.button("Cancel").clicked() {

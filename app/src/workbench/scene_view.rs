@@ -30,12 +30,19 @@ pub struct Input<'a> {
     /// Ground-truth relations being annotated, drawn in their own colour.
     pub annotations: Option<&'a [(ObjectId, ObjectId)]>,
     pub pending_supporter: Option<ObjectId>,
+    /// The line or outline a correction is being drawn as, image pixels.
+    pub sketch: Option<&'a [[f64; 2]]>,
 }
 
 pub struct Output {
     /// The object clicked this frame.
     pub clicked: Option<ObjectId>,
+    /// Where in the image the click was (pixels), on an object or not.
+    pub clicked_pixel: Option<(f32, f32)>,
 }
+
+/// Colour of a correction being drawn.
+const SKETCH: Color32 = Color32::from_rgb(255, 220, 0);
 
 /// Per-state facts the overlays need, computed once per state.
 struct Derived {
@@ -284,12 +291,26 @@ impl SceneView {
                 .clone()
                 .on_hover_text_at_pointer(tooltip(scene, id, input.analysis));
         }
-        let clicked = if response.clicked() {
-            response.interact_pointer_pos().and_then(under)
-        } else {
-            None
-        };
-        Output { clicked }
+        if let Some(points) = input.sketch {
+            let on_screen: Vec<Pos2> = points
+                .iter()
+                .map(|p| map.to_screen(p[0] as f32, p[1] as f32))
+                .collect();
+            for pair in on_screen.windows(2) {
+                painter.line_segment([pair[0], pair[1]], Stroke::new(2.0, SKETCH));
+            }
+            for p in &on_screen {
+                painter.circle_filled(*p, 3.0, SKETCH);
+            }
+        }
+        let click_at = response
+            .clicked()
+            .then(|| response.interact_pointer_pos())
+            .flatten();
+        Output {
+            clicked: click_at.and_then(under),
+            clicked_pixel: click_at.map(|p| map.to_pixel(p)),
+        }
     }
 
     fn grasp_overlay(&self, painter: &egui::Painter, map: &Mapping, input: &Input, d: &Derived) {

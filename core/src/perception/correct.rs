@@ -260,6 +260,33 @@ pub fn correct(
     Ok(made)
 }
 
+/// Notes in the scene's metadata (`masks`) that its masks were corrected, appending each
+/// correction with who made it and when (RFC 3339), after those already recorded.
+pub fn record(scene: &mut Scene, corrections: &[Correction], by: &str, at: &str) {
+    let entry = scene
+        .metadata
+        .entry("masks".to_string())
+        .or_insert_with(|| serde_json::json!({}));
+    if !entry.is_object() {
+        *entry = serde_json::json!({});
+    }
+    let masks = entry.as_object_mut().expect("made an object above");
+    masks.insert("source".into(), "corrected".into());
+    let list = masks
+        .entry("corrections")
+        .or_insert_with(|| serde_json::json!([]));
+    if !list.is_array() {
+        *list = serde_json::json!([]);
+    }
+    let list = list.as_array_mut().expect("made an array above");
+    for c in corrections {
+        let mut value = serde_json::to_value(c).expect("a correction is plain data");
+        value["by"] = by.into();
+        value["at"] = at.into();
+        list.push(value);
+    }
+}
+
 /// The scene's objects made anew from its masks: 2D boxes from the pixels, 3D boxes fitted to
 /// the points, labels kept (and set where `labels` names one).
 pub fn refresh(scene: &mut Scene, params: &SegmentParams, labels: &[(ObjectId, String)]) {

@@ -195,7 +195,8 @@ pub fn match_returned(truth: &LabelImage, found: &LabelImage, depth: &DepthImage
     let seen = |masks: &LabelImage| {
         let mut out = masks.clone();
         for (px, &z) in out.iter_mut().zip(depth.as_raw()) {
-            if !(z > 0.0) {
+            // NaN counts as no return too.
+            if z.is_nan() || z <= 0.0 {
                 *px = 0;
             }
         }

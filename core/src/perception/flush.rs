@@ -806,10 +806,11 @@ fn face_grid(
                     continue;
                 }
                 let t = normal.dot(&(centroid - eye)) / along;
-                if t > 0.0 && t < f64::from(limit) - depth {
-                    if let Some(c) = index(&to_grid(&(eye + ray * t))) {
-                        grid.cells[c].open += 1;
-                    }
+                if t > 0.0
+                    && t < f64::from(limit) - depth
+                    && let Some(c) = index(&to_grid(&(eye + ray * t)))
+                {
+                    grid.cells[c].open += 1;
                 }
                 continue;
             }
