@@ -281,6 +281,7 @@ pub fn import(args: &ImportArgs) -> Result<()> {
                 "class": o.box3d.map(|b| cairn_core::plan::replenish::classify(&b).name()),
             })).collect::<Vec<_>>(),
             "shelf_planes": seg.planes.iter().map(|p| p.name).collect::<Vec<_>>(),
+            "shelf": scene.metadata.get("shelf"),
             "warnings": warnings,
             "ms": elapsed.as_secs_f64() * 1000.0,
         });

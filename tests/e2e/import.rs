@@ -45,6 +45,8 @@ fn an_imported_depth_image_is_a_scene_the_rest_of_cairn_works_on() {
         planes.contains(&"floor") && planes.contains(&"back"),
         "{planes:?}"
     );
+    // Nor a shelf: one is fitted around the frame, and its walls are the ones the frame shows.
+    assert_eq!(doc["shelf"], "fitted around the frame");
 
     let truth = inspect(&root().join("scenes/shelved-2"));
     let found = inspect(&out);
@@ -306,4 +308,34 @@ fn segmentation_scores_say_which_way_counts_go_wrong_and_keep_the_worst() {
     }
     assert_eq!(split["scenes_joined"], 0, "{split}");
     assert_eq!(split["every_object_apart"], 0.0, "{split}");
+}
+
+#[test]
+fn box_fronts_at_the_far_end_of_a_cut_off_range_are_not_a_shelf_wall() {
+    // A real frame of the Collapse-Net authors' shelf: 8-bit JPEG, grey in three channels,
+    // 600 to 800 mm, the shelf's back beyond the range. The farthest surfaces are box fronts.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let text = cairn_ok(&[
+        "import",
+        root()
+            .join("tests/real/collapse-net/depth2/source.jpg")
+            .to_str()
+            .unwrap(),
+        "--near",
+        "600",
+        "--far",
+        "800",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(doc["shelf_planes"], serde_json::json!([]), "{doc}");
+    assert_eq!(
+        (doc["width"].as_u64(), doc["height"].as_u64()),
+        (Some(1280), Some(1024))
+    );
+    // Five boxes: two lying, two leaning, one dark-printed standing behind.
+    assert_eq!(doc["objects"].as_array().unwrap().len(), 5, "{doc}");
 }
