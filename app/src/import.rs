@@ -127,6 +127,14 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
                 )),
             }
         }
+        if let Some((model, coefficients)) = &found.distortion {
+            warnings.push(format!(
+                "{}: the camera info gives {model} lens distortion ({} coefficients), which is \
+                 not corrected; record rectified images where it matters",
+                args.file.display(),
+                coefficients.len()
+            ));
+        }
         source.insert("depth_topic".into(), json!(found.depth_topic));
         source.insert("frame".into(), json!(found.frame_index));
         source.insert("log_time_ns".into(), json!(found.log_time_ns));

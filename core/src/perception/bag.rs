@@ -1,5 +1,6 @@
 //! Frames out of MCAP recordings of ROS 2 camera topics: `sensor_msgs/msg/Image` (16UC1, 32FC1,
-//! rgb8, bgr8) and `sensor_msgs/msg/CameraInfo`, CDR-encoded.
+//! rgb8, bgr8), `sensor_msgs/msg/CompressedImage` (JPEG or PNG colour, `compressedDepth` depth)
+//! and `sensor_msgs/msg/CameraInfo`, CDR-encoded.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -13,6 +14,9 @@ use super::depth::default_rotation;
 use crate::scene::{Camera, DepthImage, Intrinsics, Problem, RgbImage, Shelf};
 
 pub const IMAGE_SCHEMA: &str = "sensor_msgs/msg/Image";
+/// What ROS image transports record by default: JPEG or PNG colour, and `compressedDepth`
+/// (a PNG with a small header) for depth.
+pub const COMPRESSED_IMAGE_SCHEMA: &str = "sensor_msgs/msg/CompressedImage";
 pub const CAMERA_INFO_SCHEMA: &str = "sensor_msgs/msg/CameraInfo";
 
 #[derive(Debug, Deserialize)]
@@ -43,6 +47,20 @@ struct ImageMsg {
     data: Vec<u8>,
 }
 
+/// sensor_msgs/msg/CompressedImage, field for field.
+#[derive(Debug, Deserialize)]
+struct CompressedImageMsg {
+    header: Header,
+    /// e.g. "bgr8; jpeg compressed bgr8", "png", "16UC1; compressedDepth png".
+    format: String,
+    #[serde(with = "serde_bytes")]
+    data: Vec<u8>,
+}
+
+fn is_image_schema(schema: &str) -> bool {
+    schema == IMAGE_SCHEMA || schema == COMPRESSED_IMAGE_SCHEMA
+}
+
 #[derive(Debug, Deserialize)]
 struct RegionOfInterest {
     #[allow(dead_code)]
@@ -64,9 +82,7 @@ struct CameraInfoMsg {
     header: Header,
     height: u32,
     width: u32,
-    #[allow(dead_code)]
     distortion_model: String,
-    #[allow(dead_code)]
     d: Vec<f64>,
     k: [f64; 9],
     #[allow(dead_code)]
@@ -132,6 +148,9 @@ pub struct BagFrame {
     pub frame_index: usize,
     pub log_time_ns: u64,
     pub frame_id: String,
+    /// The camera info's lens distortion, when it has any (model, coefficients): not corrected,
+    /// so the importer says so.
+    pub distortion: Option<(String, Vec<f64>)>,
 }
 
 fn bad(file: &Path, field: &str, message: impl Into<String>) -> ImportError {
@@ -216,17 +235,24 @@ pub fn topics(path: &Path) -> Result<Vec<Topic>, ImportError> {
                 .ok()
                 .map(|m| m.encoding);
         }
+        if entry.messages == 0 && schema == COMPRESSED_IMAGE_SCHEMA {
+            entry.encoding = decode_cdr::<CompressedImageMsg>(&message.data)
+                .ok()
+                .map(|m| m.format);
+        }
         entry.messages += 1;
     }
     Ok(found.into_values().collect())
 }
 
 fn is_depth(encoding: &str) -> bool {
-    matches!(encoding, "16UC1" | "32FC1" | "mono16")
+    matches!(encoding, "16UC1" | "32FC1" | "mono16") || encoding.contains("compressedDepth")
 }
 
 fn is_colour(encoding: &str) -> bool {
-    matches!(encoding, "rgb8" | "bgr8")
+    let compressed = !encoding.contains("compressedDepth")
+        && (encoding.contains("jpeg") || encoding.contains("png"));
+    matches!(encoding, "rgb8" | "bgr8") || compressed
 }
 
 /// Reads one frame: the chosen depth message, the colour message and camera info nearest to it
@@ -253,18 +279,21 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
                 .iter()
                 .find(|t| &t.name == name)
                 .ok_or_else(|| bad(path, "topic", format!("no topic '{name}' ({})", listing())))?;
-            if topic.schema != IMAGE_SCHEMA {
+            if !is_image_schema(&topic.schema) {
                 return Err(bad(
                     path,
                     "topic",
-                    format!("'{name}' carries {}, not {IMAGE_SCHEMA}", topic.schema),
+                    format!(
+                        "'{name}' carries {}, not {IMAGE_SCHEMA} or {COMPRESSED_IMAGE_SCHEMA}",
+                        topic.schema
+                    ),
                 ));
             }
             return Ok(Some(topic.name.clone()));
         }
         let candidates: Vec<&Topic> = all
             .iter()
-            .filter(|t| t.schema == IMAGE_SCHEMA && t.encoding.as_deref().is_some_and(accept))
+            .filter(|t| is_image_schema(&t.schema) && t.encoding.as_deref().is_some_and(accept))
             .collect();
         match candidates.as_slice() {
             [] => Ok(None),
@@ -296,7 +325,7 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
             path,
             "topic",
             format!(
-                "no depth images (sensor_msgs/msg/Image in 16UC1 or 32FC1); {}",
+                "no depth images (sensor_msgs/msg/Image in 16UC1 or 32FC1, or CompressedImage in compressedDepth); {}",
                 listing()
             ),
         )
@@ -377,24 +406,33 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
     }
     let depth_data = depth_msg.expect("the frame index was counted on the same file");
     let field = format!("{depth_topic}[{frame_index}]");
-    let image: ImageMsg = decode_cdr(&depth_data)
-        .map_err(|e| bad(path, &field, format!("bad Image message: {e}")))?;
-    let depth = depth_from_message(&image).map_err(|e| bad(path, &field, e))?;
+    let schema_of = |topic: &str| {
+        all.iter()
+            .find(|t| t.name == topic)
+            .map_or(IMAGE_SCHEMA, |t| t.schema.as_str())
+    };
+    let (depth, frame_id) =
+        decode_depth(schema_of(&depth_topic), &depth_data).map_err(|e| bad(path, &field, e))?;
+    let (width, height) = depth.dimensions();
 
+    let mut distortion = None;
     let (camera, intrinsics_found) = match &info_msg {
         Some((_, data)) => {
             let info_field = info_topic.clone().unwrap_or_default();
             let info: CameraInfoMsg = decode_cdr(data)
                 .map_err(|e| bad(path, &info_field, format!("bad CameraInfo message: {e}")))?;
-            if info.width != image.width || info.height != image.height {
+            if info.width != width || info.height != height {
                 return Err(bad(
                     path,
                     &info_field,
                     format!(
-                        "camera info is for {} x {} images, the depth is {} x {}",
-                        info.width, info.height, image.width, image.height
+                        "camera info is for {} x {} images, the depth is {width} x {height}",
+                        info.width, info.height
                     ),
                 ));
+            }
+            if info.d.iter().any(|&c| c != 0.0) {
+                distortion = Some((info.distortion_model.clone(), info.d.clone()));
             }
             let (fx, fy) = (info.k[0], info.k[4]);
             if !(fx > 0.0 && fy > 0.0) {
@@ -406,8 +444,8 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
             }
             (
                 camera_with(
-                    image.width,
-                    image.height,
+                    width,
+                    height,
                     Intrinsics {
                         fx,
                         fy,
@@ -418,17 +456,12 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
                 true,
             )
         }
-        None => (
-            Camera::default_for(&Shelf::default(), image.width, image.height),
-            false,
-        ),
+        None => (Camera::default_for(&Shelf::default(), width, height), false),
     };
     let colour = match &colour_msg {
         Some((_, data)) => {
             let cfield = colour_topic.clone().unwrap_or_default();
-            let msg: ImageMsg = decode_cdr(data)
-                .map_err(|e| bad(path, &cfield, format!("bad Image message: {e}")))?;
-            Some(colour_from_message(&msg).map_err(|e| bad(path, &cfield, e))?)
+            Some(decode_colour(schema_of(&cfield), data).map_err(|e| bad(path, &cfield, e))?)
         }
         None => None,
     };
@@ -442,8 +475,87 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
         info_topic: info_topic.filter(|_| info_msg.is_some()),
         frame_index,
         log_time_ns,
-        frame_id: image.header.frame_id,
+        frame_id,
+        distortion,
     })
+}
+
+/// A depth message of either schema: the depth and the frame it was taken in.
+fn decode_depth(schema: &str, data: &[u8]) -> Result<(DepthImage, String), String> {
+    if schema == COMPRESSED_IMAGE_SCHEMA {
+        let msg: CompressedImageMsg =
+            decode_cdr(data).map_err(|e| format!("bad CompressedImage message: {e}"))?;
+        return Ok((depth_from_compressed(&msg)?, msg.header.frame_id));
+    }
+    let image: ImageMsg = decode_cdr(data).map_err(|e| format!("bad Image message: {e}"))?;
+    Ok((depth_from_message(&image)?, image.header.frame_id))
+}
+
+fn decode_colour(schema: &str, data: &[u8]) -> Result<RgbImage, String> {
+    if schema == COMPRESSED_IMAGE_SCHEMA {
+        let msg: CompressedImageMsg =
+            decode_cdr(data).map_err(|e| format!("bad CompressedImage message: {e}"))?;
+        let image = image::load_from_memory(&msg.data)
+            .map_err(|e| format!("'{}' image does not decode: {e}", msg.format))?;
+        return Ok(image.to_rgb8());
+    }
+    let msg: ImageMsg = decode_cdr(data).map_err(|e| format!("bad Image message: {e}"))?;
+    colour_from_message(&msg)
+}
+
+/// The `compressedDepth` transport's header before the PNG: the compression (0 inverse depth,
+/// 1 PNG, 2 RVL) and the two quantisation parameters of inverse depth.
+const COMPRESSED_DEPTH_HEADER: usize = 12;
+
+/// A `compressedDepth` message: 16UC1 depth as a 16-bit PNG in millimetres, or 32FC1 depth
+/// quantised as inverse depth into one (z = a / (v - b), 0 = no return).
+fn depth_from_compressed(msg: &CompressedImageMsg) -> Result<DepthImage, String> {
+    if !msg.format.contains("compressedDepth") {
+        return Err(format!(
+            "a compressed depth image must be in the compressedDepth transport, this one is '{}'",
+            msg.format
+        ));
+    }
+    let encoding = msg.format.split(';').next().unwrap_or("").trim();
+    if msg.data.len() < COMPRESSED_DEPTH_HEADER {
+        return Err("compressedDepth message shorter than its header".into());
+    }
+    let (header, png) = msg.data.split_at(COMPRESSED_DEPTH_HEADER);
+    let word = |k: usize| [header[k], header[k + 1], header[k + 2], header[k + 3]];
+    let compression = i32::from_le_bytes(word(0));
+    let (a, b) = (f32::from_le_bytes(word(4)), f32::from_le_bytes(word(8)));
+    if compression == 2 {
+        return Err("compressedDepth in RVL is not read; record it as PNG".into());
+    }
+    let image = image::load_from_memory_with_format(png, image::ImageFormat::Png)
+        .map_err(|e| format!("compressedDepth PNG does not decode: {e}"))?;
+    let image::DynamicImage::ImageLuma16(values) = image else {
+        return Err("compressedDepth PNG is not one 16-bit grey channel".into());
+    };
+    let (w, h) = values.dimensions();
+    let depth: Vec<f32> = match encoding {
+        "16UC1" | "mono16" => values.iter().map(|&v| f32::from(v) / 1000.0).collect(),
+        "32FC1" => values
+            .iter()
+            .map(|&v| {
+                let z = a / (f32::from(v) - b);
+                if v != 0 && z.is_finite() && z > 0.0 {
+                    z
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        other => {
+            return Err(format!(
+                "compressedDepth images must be 16UC1 (mm) or 32FC1 (m), this one is '{other}'"
+            ));
+        }
+    };
+    if !depth.iter().any(|&z| z > 0.0) {
+        return Err("no pixel has a depth (the image is empty)".into());
+    }
+    Ok(DepthImage::from_raw(w, h, depth).expect("sizes from the image"))
 }
 
 /// A camera with the given intrinsics in the default set-up's pose.
@@ -610,6 +722,10 @@ mod tests {
     }
 
     fn info_msg(w: u32, h: u32, k: [f64; 9]) -> Vec<u8> {
+        info_msg_with(w, h, k, &[])
+    }
+
+    fn info_msg_with(w: u32, h: u32, k: [f64; 9], d: &[f64]) -> Vec<u8> {
         let mut c = Cdr::new();
         c.i32(1)
             .u32(2)
@@ -617,7 +733,10 @@ mod tests {
             .u32(h)
             .u32(w)
             .string("plumb_bob");
-        c.u32(0); // no distortion coefficients
+        c.u32(d.len() as u32);
+        for &v in d {
+            c.f64(v);
+        }
         for v in k {
             c.f64(v);
         }
@@ -883,6 +1002,124 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("carries sensor_msgs/msg/CameraInfo"), "{err}");
+    }
+
+    fn compressed_msg(format: &str, data: &[u8]) -> Vec<u8> {
+        let mut c = Cdr::new();
+        c.i32(1).u32(2).string("camera").string(format);
+        c.bytes(data);
+        c.0
+    }
+
+    fn png16(w: u32, h: u32, values: &[u16]) -> Vec<u8> {
+        let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, values.to_vec())
+            .unwrap();
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+        out.into_inner()
+    }
+
+    /// The `compressedDepth` header: compression (1 = PNG) and inverse-depth quantisation.
+    fn depth_header(compression: i32, a: f32, b: f32) -> Vec<u8> {
+        [compression.to_le_bytes(), a.to_le_bytes(), b.to_le_bytes()].concat()
+    }
+
+    #[test]
+    fn compressed_colour_and_depth_transports_are_read_as_recorders_write_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cell.mcap");
+        let mm = [500u16, 0, 700, 800, 650, 655];
+        let depth = [depth_header(1, 0.0, 0.0), png16(3, 2, &mm)].concat();
+        let mut jpeg = std::io::Cursor::new(Vec::new());
+        RgbImage::from_pixel(3, 2, image::Rgb([200, 40, 40]))
+            .write_to(&mut jpeg, image::ImageFormat::Jpeg)
+            .unwrap();
+        let k = [300.0, 0.0, 1.0, 0.0, 310.0, 0.5, 0.0, 0.0, 1.0];
+        write_bag(
+            &path,
+            &[
+                (
+                    "/cam/depth/camera_info",
+                    CAMERA_INFO_SCHEMA,
+                    10,
+                    info_msg_with(3, 2, k, &[0.1, -0.02, 0.0, 0.0, 0.001]),
+                ),
+                (
+                    "/cam/depth/image_raw/compressedDepth",
+                    COMPRESSED_IMAGE_SCHEMA,
+                    10,
+                    compressed_msg("16UC1; compressedDepth png", &depth),
+                ),
+                (
+                    "/cam/color/image_raw/compressed",
+                    COMPRESSED_IMAGE_SCHEMA,
+                    11,
+                    compressed_msg("bgr8; jpeg compressed bgr8", &jpeg.into_inner()),
+                ),
+            ],
+        );
+        let frame = read_frame(&path, &BagSelection::default()).unwrap();
+        assert_eq!(frame.depth_topic, "/cam/depth/image_raw/compressedDepth");
+        let got: Vec<f32> = frame.depth.as_raw().clone();
+        assert_eq!(got, [0.5, 0.0, 0.7, 0.8, 0.65, 0.655]);
+        assert!(frame.intrinsics_found);
+        // Distortion is not corrected, and not dropped in silence either.
+        let (model, d) = frame
+            .distortion
+            .clone()
+            .expect("the distortion is reported");
+        assert_eq!((model.as_str(), d.len()), ("plumb_bob", 5));
+        let colour = frame.colour.expect("the JPEG colour topic is read");
+        assert_eq!(colour.dimensions(), (3, 2));
+        let p = colour.get_pixel(1, 1).0;
+        assert!(p[0] > 150 && p[1] < 90, "{p:?}");
+
+        // 32FC1 depth travels as quantised inverse depth: z = a / (v - b), 0 for no return.
+        let (a, b) = (1000.0f32, -10.0f32);
+        let inverse: Vec<u16> = [0.5f32, 0.0, 0.8]
+            .iter()
+            .map(|&z| {
+                if z > 0.0 {
+                    (a / z + b).round() as u16
+                } else {
+                    0
+                }
+            })
+            .collect();
+        let data = [depth_header(0, a, b), png16(3, 1, &inverse)].concat();
+        write_bag(
+            &path,
+            &[(
+                "/cam/depth/compressedDepth",
+                COMPRESSED_IMAGE_SCHEMA,
+                10,
+                compressed_msg("32FC1; compressedDepth png", &data),
+            )],
+        );
+        let frame = read_frame(&path, &BagSelection::default()).unwrap();
+        let z = frame.depth.as_raw();
+        assert!(
+            (z[0] - 0.5).abs() < 0.001 && z[1] == 0.0 && (z[2] - 0.8).abs() < 0.001,
+            "{z:?}"
+        );
+
+        // RVL is refused by name, on the topic and frame it was asked for.
+        write_bag(
+            &path,
+            &[(
+                "/cam/depth/compressedDepth",
+                COMPRESSED_IMAGE_SCHEMA,
+                10,
+                compressed_msg("16UC1; compressedDepth rvl", &depth_header(2, 0.0, 0.0)),
+            )],
+        );
+        let err = read_frame(&path, &BagSelection::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("cell.mcap") && err.contains("compressedDepth[0]") && err.contains("RVL"),
+            "{err}"
+        );
     }
 
     mod hostile {
