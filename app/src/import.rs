@@ -179,7 +179,7 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
         far_mm: args.far,
         invert: args.invert,
     };
-    let depth = depth::read_depth(&args.file, &scale)?;
+    let (depth, range_limit) = depth::read_depth_and_range(&args.file, &scale)?;
     let (camera, shelf, colour_camera) = match &setup {
         Some((s, file)) => {
             if (file.width, file.height) != depth.dimensions() {
@@ -231,11 +231,7 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
             depth,
             camera,
             shelf,
-            // An 8-bit image over a range holds nothing beyond its far end.
-            range_limit: match (args.near, args.far) {
-                (Some(a), Some(b)) => Some((a.max(b) / 1000.0) as f32),
-                _ => None,
-            },
+            range_limit,
             rgb,
             source,
         },

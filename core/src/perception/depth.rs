@@ -60,6 +60,16 @@ fn check_size(file: &Path, width: u32, height: u32) -> Result<(), ImportError> {
 /// Reads a depth image: 16-bit grey PNG (units of `scale.mm_per_unit`), 8-bit grey PNG or JPEG
 /// (mapped between `near_mm` and `far_mm`), or 32-bit float TIFF in metres.
 pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportError> {
+    read_depth_and_range(path, scale).map(|(depth, _)| depth)
+}
+
+/// [`read_depth`], with the farthest depth (metres) the image's encoding can hold where it
+/// has one: an 8-bit image over a range holds nothing beyond its far end.
+pub fn read_depth_and_range(
+    path: &Path,
+    scale: &DepthScale,
+) -> Result<(DepthImage, Option<f32>), ImportError> {
+    let mut range_limit = None;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -97,6 +107,7 @@ pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportE
                         format!("need 0 < near < far, got near {near} mm, far {far} mm"),
                     ));
                 }
+                range_limit = Some((far / 1000.0) as f32);
                 let (v_near, v_far) = if scale.invert {
                     (1.0, 255.0)
                 } else {
@@ -135,7 +146,7 @@ pub fn read_depth(path: &Path, scale: &DepthScale) -> Result<DepthImage, ImportE
             "no pixel has a depth (the image is empty)",
         ));
     }
-    Ok(depth)
+    Ok((depth, range_limit))
 }
 
 /// Levels of an 8-bit JPEG depth image read as no return: ringing at an object's outline
@@ -648,6 +659,27 @@ mod tests {
         .unwrap();
         let d = read_depth(&rgb16, &DepthScale::default()).unwrap();
         assert_eq!(d.get_pixel(3, 0).0[0], 0.703);
+    }
+
+    #[test]
+    fn only_an_eight_bit_image_over_a_range_has_a_range_limit() {
+        let dir = tmp();
+        let scale = DepthScale {
+            near_mm: Some(600.0),
+            far_mm: Some(800.0),
+            ..DepthScale::default()
+        };
+        let grey = dir.path().join("g.png");
+        ImageBuffer::<Luma<u8>, Vec<u8>>::from_pixel(4, 4, Luma([100]))
+            .save(&grey)
+            .unwrap();
+        assert_eq!(read_depth_and_range(&grey, &scale).unwrap().1, Some(0.8));
+        // The same range given with 16-bit millimetres, where it means nothing.
+        let mm = dir.path().join("mm.png");
+        ImageBuffer::<Luma<u16>, Vec<u16>>::from_pixel(4, 4, Luma([700]))
+            .save(&mm)
+            .unwrap();
+        assert_eq!(read_depth_and_range(&mm, &scale).unwrap().1, None);
     }
 
     #[test]
