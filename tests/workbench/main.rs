@@ -41,7 +41,6 @@ fn settle(h: &mut Harness<'_, Workbench>) {
 
 /// Clicks the scene view where object `id` is seen (its mask's centroid), as a user would.
 fn click_object(h: &mut Harness<'_, Workbench>, id: ObjectId) {
-    let view = h.get_by_label("Scene view").rect();
     let scene = h.state().shown_state().unwrap().scene;
     let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
     for (u, v, p) in scene.masks.enumerate_pixels() {
@@ -52,23 +51,7 @@ fn click_object(h: &mut Harness<'_, Workbench>, id: ObjectId) {
         }
     }
     assert!(n > 0.0, "object {id} is not visible");
-    let (w, hgt) = (scene.camera.width as f32, scene.camera.height as f32);
-    let scale = (view.width() / w).min(view.height() / hgt);
-    let origin = view.center() - egui::vec2(w * scale, hgt * scale) / 2.0;
-    let pos = origin + egui::vec2((sx / n + 0.5) * scale, (sy / n + 0.5) * scale);
-    h.hover_at(pos);
-    h.run_steps(1);
-    for pressed in [true, false] {
-        h.event(egui::Event::PointerButton {
-            pos,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.run_steps(1);
-    }
-    // Panels drawn before the scene view show the click's effect on the next frame.
-    h.run_steps(1);
+    click_pixel(h, sx / n, sy / n);
 }
 
 fn order(h: &Harness<'_, Workbench>) -> Vec<ObjectId> {
@@ -618,6 +601,7 @@ fn click_pixel(h: &mut Harness<'_, Workbench>, x: f32, y: f32) {
         });
         h.run_steps(1);
     }
+    // Panels drawn before the scene view show the click's effect on the next frame.
     h.run_steps(1);
 }
 

@@ -2,7 +2,6 @@
 //! object it holds up; select and delete relations; see the predictor's precision and recall
 //! against the labels live; save them into the scene with the annotator's name and time.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use cairn_core::scene::{self, ObjectId, Provenance, Scene, SupportRelation};
@@ -71,21 +70,12 @@ impl Annotator {
 pub fn save(wb: &mut Workbench) {
     let Some(doc) = &mut wb.doc else { return };
     let a = &mut wb.annotate;
-    let by = wb.settings.annotator.trim().to_string();
-    if by.is_empty() {
-        a.message = Some("type your name as annotator before saving".into());
-        return;
-    }
-    let dir = if doc.built_in {
-        let to = a.save_to.trim();
-        if to.is_empty() {
-            a.message =
-                Some("the built-in scene is read-only: type a folder to save a copy to".into());
+    let (by, dir) = match doc.save_target(&wb.settings.annotator, &a.save_to) {
+        Ok(target) => target,
+        Err(why) => {
+            a.message = Some(why);
             return;
         }
-        PathBuf::from(to)
-    } else {
-        doc.dir.clone()
     };
     let at = chrono::Utc::now();
     let mut scene = (*doc.state.scene).clone();

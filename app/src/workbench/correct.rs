@@ -4,7 +4,6 @@
 //! plans are derived again from the corrected masks; undo and redo step through those states;
 //! saving writes the masks with every correction's provenance.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use cairn_core::perception::SegmentParams;
@@ -250,21 +249,12 @@ pub fn redo(wb: &mut Workbench) {
 pub fn save(wb: &mut Workbench) {
     let Some(doc) = &mut wb.doc else { return };
     let c = &mut wb.correct;
-    let by = wb.settings.annotator.trim().to_string();
-    if by.is_empty() {
-        c.message = Some("type your name as annotator before saving".into());
-        return;
-    }
-    let dir = if doc.built_in {
-        let to = c.save_to.trim();
-        if to.is_empty() {
-            c.message =
-                Some("the built-in scene is read-only: type a folder to save a copy to".into());
+    let (by, dir) = match doc.save_target(&wb.settings.annotator, &c.save_to) {
+        Ok(target) => target,
+        Err(why) => {
+            c.message = Some(why);
             return;
         }
-        PathBuf::from(to)
-    } else {
-        doc.dir.clone()
     };
     let at = chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Secs, true);
     let mut scene = (*doc.state.scene).clone();

@@ -56,6 +56,27 @@ pub struct Document {
 }
 
 impl Document {
+    /// Who saves work on this scene, and where: the annotator's name (which must be given) and
+    /// the scene's folder, or for the read-only built-in scene the folder typed for a copy.
+    pub fn save_target(&self, annotator: &str, copy_to: &str) -> Result<(String, PathBuf), String> {
+        let by = annotator.trim();
+        if by.is_empty() {
+            return Err("type your name as annotator before saving".into());
+        }
+        let dir = if self.built_in {
+            let to = copy_to.trim();
+            if to.is_empty() {
+                return Err(
+                    "the built-in scene is read-only: type a folder to save a copy to".into(),
+                );
+            }
+            PathBuf::from(to)
+        } else {
+            self.dir.clone()
+        };
+        Ok((by.to_string(), dir))
+    }
+
     /// Loads a scene folder. The error is the whole list of problems, file and field each.
     pub fn open(dir: &Path) -> Result<Document, String> {
         let scene = scene::load(dir).map_err(|e| e.to_string())?;
