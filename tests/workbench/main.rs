@@ -695,12 +695,16 @@ fn segmentation_is_corrected_on_the_scene_view_undone_and_saved() {
     let scene = h.state().shown_state().unwrap().scene;
     let painted = scene.object(7).unwrap().bbox;
     assert!(painted.x >= 320 && painted.width > 140, "{painted:?}");
-    assert!(h.state().correct.dirty);
+    assert!(h.state().correct.dirty());
 
     // Saving writes the masks and the provenance of every correction still applied.
     h.get_by_label("Save masks").click();
     h.run_steps(1);
-    assert!(!h.state().correct.dirty, "{:?}", h.state().correct.message);
+    assert!(
+        !h.state().correct.dirty(),
+        "{:?}",
+        h.state().correct.message
+    );
     let saved = cairn_core::scene::load(&dir).unwrap();
     assert_eq!(saved.objects.len(), 5);
     let masks = &saved.metadata["masks"];
@@ -804,6 +808,6 @@ fn mask_corrections_a_crash_left_unsaved_are_made_again_on_restore() {
         .click();
     settle(&mut h);
     assert_eq!(object_ids(&h), [1, 3, 4, 5]);
-    assert!(h.state().correct.dirty, "made again, still unsaved");
+    assert!(h.state().correct.dirty(), "made again, still unsaved");
     assert_eq!(std::fs::read(dir.join("masks.png")).unwrap(), masks_on_disk);
 }

@@ -75,9 +75,8 @@ pub struct Corrector {
     /// The scene before each correction applied since the scene was opened or saved.
     undo: Vec<(Arc<Scene>, Correction)>,
     redo: Vec<(Arc<Scene>, Correction)>,
-    /// Corrections made and not yet saved, in order.
+    /// Corrections made and not yet saved, in order: the unsaved work.
     pub applied: Vec<Correction>,
-    pub dirty: bool,
     /// Where to save a copy of the built-in scene, which is read-only.
     pub save_to: String,
     pub message: Option<String>,
@@ -99,6 +98,19 @@ impl Corrector {
         self.first = None;
         self.points.clear();
         self.split_object = None;
+    }
+
+    /// Whether corrections are made and not saved.
+    pub fn dirty(&self) -> bool {
+        !self.applied.is_empty()
+    }
+
+    /// Leaves the unsaved corrections on purpose (quitting without saving): the masks on
+    /// screen stay, but nothing is asked about or kept any more.
+    pub fn abandon(&mut self) {
+        self.applied.clear();
+        self.undo.clear();
+        self.redo.clear();
     }
 
     pub fn can_undo(&self) -> bool {
@@ -185,7 +197,6 @@ pub fn apply(wb: &mut Workbench, correction: Correction) {
             c.undo.push((before, correction.clone()));
             c.redo.clear();
             c.applied.push(correction);
-            c.dirty = true;
             c.message = made.map(|id| format!("made object {id}"));
             set_scene(wb, Arc::new(scene));
             if let Some(id) = made {
@@ -227,7 +238,6 @@ pub fn undo(wb: &mut Workbench) {
     };
     wb.correct.redo.push((now, correction));
     wb.correct.applied.pop();
-    wb.correct.dirty = !wb.correct.applied.is_empty();
     set_scene(wb, before);
 }
 
@@ -240,7 +250,6 @@ pub fn redo(wb: &mut Workbench) {
     };
     wb.correct.undo.push((now, correction.clone()));
     wb.correct.applied.push(correction);
-    wb.correct.dirty = true;
     set_scene(wb, after);
 }
 
@@ -269,7 +278,6 @@ pub fn save(wb: &mut Workbench) {
             c.applied.clear();
             c.undo.clear();
             c.redo.clear();
-            c.dirty = false;
             // The images on screen are those saved: the state keeps its id.
             doc.state.scene = Arc::new(scene);
         }
@@ -377,7 +385,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         if ui.button("Save masks").clicked() {
             save(wb);
         }
-        if wb.correct.dirty {
+        if wb.correct.dirty() {
             ui.label(format!(
                 "({} unsaved corrections)",
                 wb.correct.applied.len()

@@ -280,7 +280,7 @@ impl Workbench {
 
     /// Whether anything the user made is not saved yet.
     pub fn has_unsaved_work(&self) -> bool {
-        self.plan.dirty || self.annotate.dirty || self.correct.dirty
+        self.plan.dirty || self.annotate.dirty || self.correct.dirty()
     }
 
     /// The scene state on screen: after the plan step being looked at, or as loaded (always so
@@ -775,9 +775,9 @@ impl Workbench {
                 return;
             }
         }
-        if self.correct.dirty {
+        if self.correct.dirty() {
             correct::save(self);
-            if self.correct.dirty {
+            if self.correct.dirty() {
                 return;
             }
         }
@@ -806,7 +806,7 @@ impl Workbench {
             .then(|| self.plan.editor.as_ref().map(|e| e.plan().to_json()))
             .flatten();
         let annotations = self.annotate.dirty.then(|| self.annotate.relations.clone());
-        let corrections = self.correct.dirty.then(|| self.correct.applied.clone());
+        let corrections = self.correct.dirty().then(|| self.correct.applied.clone());
         (plan.is_some() || annotations.is_some() || corrections.is_some()).then(|| {
             let mut snapshot = autosave::Snapshot::new(
                 (!doc.built_in).then(|| doc.dir.clone()),
@@ -918,7 +918,7 @@ impl Workbench {
         if self.annotate.dirty {
             ui.label("The scene has annotations that are not saved.");
         }
-        if self.correct.dirty {
+        if self.correct.dirty() {
             ui.label("The scene has corrected masks that are not saved.");
         }
     }
@@ -932,7 +932,7 @@ impl Workbench {
         if self.annotate.dirty {
             annotate::save(self);
         }
-        if self.correct.dirty {
+        if self.correct.dirty() {
             correct::save(self);
         }
     }
@@ -965,7 +965,7 @@ impl Workbench {
                     // Left on purpose: the autosave goes too.
                     self.plan.dirty = false;
                     self.annotate.dirty = false;
-                    self.correct.dirty = false;
+                    self.correct.abandon();
                     self.quit(ctx);
                 }
                 if ui.button("Cancel").clicked() {

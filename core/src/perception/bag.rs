@@ -552,10 +552,15 @@ fn depth_from_compressed(msg: &CompressedImageMsg) -> Result<DepthImage, String>
             ));
         }
     };
-    if !depth.iter().any(|&z| z > 0.0) {
+    depth_image(w, h, depth)
+}
+
+/// A depth image of decoded values, refused when no pixel has a return.
+fn depth_image(width: u32, height: u32, values: Vec<f32>) -> Result<DepthImage, String> {
+    if !values.iter().any(|&z| z > 0.0) {
         return Err("no pixel has a depth (the image is empty)".into());
     }
-    Ok(DepthImage::from_raw(w, h, depth).expect("sizes from the image"))
+    Ok(DepthImage::from_raw(width, height, values).expect("one value a pixel"))
 }
 
 /// A camera with the given intrinsics in the default set-up's pose.
@@ -626,10 +631,7 @@ fn depth_from_message(msg: &ImageMsg) -> Result<DepthImage, String> {
             ));
         }
     };
-    if !values.iter().any(|&z| z > 0.0) {
-        return Err("no pixel has a depth (the image is empty)".into());
-    }
-    Ok(DepthImage::from_raw(msg.width, msg.height, values).expect("sizes checked"))
+    depth_image(msg.width, msg.height, values)
 }
 
 fn colour_from_message(msg: &ImageMsg) -> Result<RgbImage, String> {

@@ -160,71 +160,55 @@ const GREY_SPREAD: u16 = 6;
 /// Depth stored as grey in three or four channels (many tools write grey JPEGs and PNGs as
 /// RGB) is read as one grey channel; an image whose channels really differ is colour, refused.
 fn as_grey(image: DynamicImage) -> Result<DynamicImage, String> {
-    fn spread_share<const N: usize, T: Copy + Into<u32>>(
-        pixels: impl Iterator<Item = [T; N]>,
-        tolerance: u32,
-    ) -> (f64, u32) {
-        let (mut off, mut total, mut widest) = (0usize, 0usize, 0u32);
-        for p in pixels {
-            let (lo, hi) = p[..3.min(N)]
-                .iter()
-                .map(|&c| c.into())
-                .fold((u32::MAX, 0), |(lo, hi), c| (lo.min(c), hi.max(c)));
-            let spread = hi - lo;
-            widest = widest.max(spread);
-            off += usize::from(spread > tolerance);
-            total += 1;
-        }
-        (off as f64 / total.max(1) as f64, widest)
-    }
+    use DynamicImage::{
+        ImageLuma8, ImageLuma16, ImageLumaA8, ImageLumaA16, ImageRgb8, ImageRgb16, ImageRgba8,
+        ImageRgba16,
+    };
+    Ok(match image {
+        ImageRgb8(img) => ImageLuma8(channel_median(check_grey(&img, 8)?)),
+        ImageRgba8(img) => ImageLuma8(channel_median(check_grey(&img, 8)?)),
+        ImageRgb16(img) => ImageLuma16(channel_zero(check_grey(&img, 16)?)),
+        ImageRgba16(img) => ImageLuma16(channel_zero(check_grey(&img, 16)?)),
+        ImageLumaA8(img) => ImageLuma8(ImageLumaA8(img).to_luma8()),
+        ImageLumaA16(img) => ImageLuma16(channel_zero(&img)),
+        other => other,
+    })
+}
+
+/// The image back when its colour channels agree to within [`GREY_SPREAD`] (8-bit levels,
+/// scaled for 16 bits) on nearly every pixel; a colour image is refused with how far they
+/// differ.
+fn check_grey<P>(
+    img: &image::ImageBuffer<P, Vec<P::Subpixel>>,
+    bits: u32,
+) -> Result<&image::ImageBuffer<P, Vec<P::Subpixel>>, String>
+where
+    P: image::Pixel,
+    P::Subpixel: Into<u32>,
+{
     // A grey image keeps nearly every pixel within the spread; a colour one has far more off.
     const MAX_OFF_SHARE: f64 = 0.001;
-    let refuse = |share: f64, widest: u32, bits: u32| {
-        format!(
+    let tolerance = u32::from(GREY_SPREAD) * if bits == 16 { 257 } else { 1 };
+    let (mut off, mut widest) = (0usize, 0u32);
+    for p in img.pixels() {
+        let (lo, hi) = p.channels()[..3]
+            .iter()
+            .map(|&c| c.into())
+            .fold((u32::MAX, 0), |(lo, hi), c| (lo.min(c), hi.max(c)));
+        widest = widest.max(hi - lo);
+        off += usize::from(hi - lo > tolerance);
+    }
+    let share = off as f64 / (img.width() as f64 * img.height() as f64).max(1.0);
+    if share > MAX_OFF_SHARE {
+        return Err(format!(
             "a depth image must be one grey channel of 8 or 16 bits (or a 32-bit float TIFF); \
              this one is colour: its channels differ by up to {widest} of {} levels on {:.1} % \
              of the pixels (give a colour image with --colour)",
             (1u32 << bits) - 1,
             share * 100.0
-        )
-    };
-    let tolerance8 = u32::from(GREY_SPREAD);
-    let tolerance16 = tolerance8 * 257;
-    match image {
-        DynamicImage::ImageRgb8(img) => {
-            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance8);
-            if share > MAX_OFF_SHARE {
-                return Err(refuse(share, widest, 8));
-            }
-            Ok(DynamicImage::ImageLuma8(channel_median(&img)))
-        }
-        DynamicImage::ImageRgba8(img) => {
-            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance8);
-            if share > MAX_OFF_SHARE {
-                return Err(refuse(share, widest, 8));
-            }
-            Ok(DynamicImage::ImageLuma8(channel_median(&img)))
-        }
-        DynamicImage::ImageRgb16(img) => {
-            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance16);
-            if share > MAX_OFF_SHARE {
-                return Err(refuse(share, widest, 16));
-            }
-            Ok(DynamicImage::ImageLuma16(channel_zero(&img)))
-        }
-        DynamicImage::ImageRgba16(img) => {
-            let (share, widest) = spread_share(img.pixels().map(|p| p.0), tolerance16);
-            if share > MAX_OFF_SHARE {
-                return Err(refuse(share, widest, 16));
-            }
-            Ok(DynamicImage::ImageLuma16(channel_zero(&img)))
-        }
-        DynamicImage::ImageLumaA8(img) => Ok(DynamicImage::ImageLuma8(
-            DynamicImage::ImageLumaA8(img).to_luma8(),
-        )),
-        DynamicImage::ImageLumaA16(img) => Ok(DynamicImage::ImageLuma16(channel_zero(&img))),
-        other => Ok(other),
+        ));
     }
+    Ok(img)
 }
 
 /// The middle of each pixel's three colour channels: a level of noise on one channel moves

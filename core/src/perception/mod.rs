@@ -89,8 +89,9 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
             .as_ref()
             .filter(|c| c.dimensions() == frame.depth.dimensions())
             .map(|c| resolution::reduce_colour(c, k));
+        let small = resolution::reduce_depth(&frame.depth, k);
         let mut seg = segment::segment_with_walls(
-            &resolution::reduce_depth(&frame.depth, k),
+            &small,
             colour.as_ref(),
             &resolution::reduce_camera(&camera, k),
             &shelf,
@@ -98,7 +99,8 @@ pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segment
             frame.range_limit,
             params,
         );
-        seg.masks = resolution::expand_masks(&seg.masks, &frame.depth, k, params.smoothing_jump);
+        seg.masks =
+            resolution::expand_masks(&seg.masks, &small, &frame.depth, k, params.smoothing_jump);
         seg
     };
     let boxes2d = mask_boxes(&seg.masks);

@@ -73,11 +73,16 @@ pub fn reduce_camera(camera: &Camera, k: u32) -> Camera {
     }
 }
 
-/// Masks found on the reduced frame, at the frame's size: each pixel takes its block's label,
-/// unless its own return lies farther than `jump` from the block's (it is then the background,
-/// or another object, seen past the edge).
-pub fn expand_masks(reduced: &LabelImage, depth: &DepthImage, k: u32, jump: f32) -> LabelImage {
-    let small = reduce_depth(depth, k);
+/// Masks found on the reduced frame (`small`, from [`reduce_depth`]), at the full frame's size:
+/// each pixel takes its block's label, unless its own return lies farther than `jump` from the
+/// block's (it is then the background, or another object, seen past the edge).
+pub fn expand_masks(
+    reduced: &LabelImage,
+    small: &DepthImage,
+    depth: &DepthImage,
+    k: u32,
+    jump: f32,
+) -> LabelImage {
     let (rw, rh) = reduced.dimensions();
     LabelImage::from_fn(depth.width(), depth.height(), |x, y| {
         let (bx, by) = ((x / k).min(rw - 1), (y / k).min(rh - 1));
@@ -134,7 +139,7 @@ mod tests {
         assert_eq!(small.get_pixel(1, 0).0[0], 0.6);
         assert_eq!(small.get_pixel(2, 1).0[0], 0.9);
         let labels = LabelImage::from_fn(4, 2, |x, _| image::Luma([u16::from(x < 2)]));
-        let full = expand_masks(&labels, &depth, 2, 0.01);
+        let full = expand_masks(&labels, &small, &depth, 2, 0.01);
         assert_eq!(full.dimensions(), (8, 4));
         assert_eq!(full.get_pixel(3, 3).0[0], 1);
         assert_eq!(full.get_pixel(4, 3).0[0], 0);
