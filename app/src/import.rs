@@ -16,7 +16,7 @@ use cairn_core::perception::evaluate::{
 };
 use cairn_core::perception::plane::{RansacParams, ransac_plane};
 use cairn_core::perception::{Frame, Method, SegmentParams, scene_from_frame};
-use cairn_core::render::{NoiseModel, Packaging};
+use cairn_core::render::{Packaging, Sensor};
 use cairn_core::scene::{self, ArrangementClass, Camera, Shelf};
 use cairn_core::synth::{self, Arrangement, BuildOptions, GenerateOptions};
 use clap::Args;
@@ -127,13 +127,14 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
                 )),
             }
         }
-        if let Some((model, coefficients)) = &found.distortion {
+        if let Some(why) = &found.distortion_left {
             warnings.push(format!(
-                "{}: the camera info gives {model} lens distortion ({} coefficients), which is \
-                 not corrected; record rectified images where it matters",
-                args.file.display(),
-                coefficients.len()
+                "{}: {why}; the lens distortion is not corrected",
+                args.file.display()
             ));
+        }
+        if let Some(lens) = &found.undistorted {
+            source.insert("undistorted".into(), json!(lens.name()));
         }
         source.insert("depth_topic".into(), json!(found.depth_topic));
         source.insert("frame".into(), json!(found.frame_index));
@@ -179,7 +180,7 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
         far_mm: args.far,
         invert: args.invert,
     };
-    let (depth, range_limit) = depth::read_depth_and_range(&args.file, &scale)?;
+    let (mut depth, range_limit) = depth::read_depth_and_range(&args.file, &scale)?;
     let (camera, shelf, colour_camera) = match &setup {
         Some((s, file)) => {
             if (file.width, file.height) != depth.dimensions() {
@@ -207,10 +208,25 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
             )
         }
     };
+    let lens = match (&setup, &args.intrinsics) {
+        (Some((_, file)), Some(path)) => file.lens(path)?,
+        _ => None,
+    };
+    if let Some(lens) = &lens {
+        depth = lens.undistort_depth(&depth, &camera.intrinsics);
+        source.insert("undistorted".into(), json!(lens.name()));
+    }
     let rgb = match &args.colour {
         None => None,
         Some(path) => {
-            let colour = depth::read_colour(path)?;
+            let mut colour = depth::read_colour(path)?;
+            // A colour image of the depth's size is registered to it, through the same lens.
+            if let Some(lens) = &lens
+                && colour_camera.is_none()
+                && colour.dimensions() == depth.dimensions()
+            {
+                colour = lens.undistort_colour(&colour, &camera.intrinsics);
+            }
             match colour_camera {
                 Some(cc) => Some(depth::register_colour(&depth, &camera, &colour, &cc)),
                 None if colour.dimensions() == depth.dimensions() => Some(colour),
@@ -318,6 +334,10 @@ pub struct EvalSegmentationArgs {
     /// segmentation reads colour (`--set colour_jump=...`).
     #[arg(long, default_value = "plain")]
     packaging: Packaging,
+    /// The depth camera the scenes are rendered through: ideal, kinect, structured-light or
+    /// active-stereo.
+    #[arg(long, default_value = "kinect")]
+    sensor: Sensor,
     /// Print one JSON document.
     #[arg(long)]
     json: bool,
@@ -504,8 +524,13 @@ fn eval_real(dir: &Path, args: &EvalSegmentationArgs) -> Result<()> {
 
 /// The generated scene `k` of an evaluation: arrangements in the papers' proportions
 /// (shelved : stacked : random = 1 : 1 : 3), every fourth one disorganized, 3 to 8 objects,
-/// rendered with the Kinect-class noise model.
-fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::Scene> {
+/// rendered through `sensor`.
+fn evaluation_scene(
+    seed: u64,
+    k: usize,
+    packaging: Packaging,
+    sensor: Sensor,
+) -> Result<scene::Scene> {
     let arrangement = match k % 5 {
         0 => Arrangement::Shelved,
         1 => Arrangement::Stacked,
@@ -518,7 +543,7 @@ fn evaluation_scene(seed: u64, k: usize, packaging: Packaging) -> Result<scene::
         seed: scene_seed,
         disorganized: arrangement != Arrangement::Random && k % 4 == 3,
         build: BuildOptions {
-            noise: Some(NoiseModel::kinect(scene_seed)),
+            sensor: sensor.model(scene_seed),
             packaging,
             ..BuildOptions::default()
         },
@@ -535,7 +560,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let results: Vec<_> = (0..args.scenes)
         .into_par_iter()
         .map(|k| {
-            let scene = evaluation_scene(args.seed, k, args.packaging);
+            let scene = evaluation_scene(args.seed, k, args.packaging, args.sensor);
             bar.inc(1);
             scene.map(|s| {
                 let arrangement = s
@@ -557,7 +582,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
     let worst = tally.worst(args.worst);
     if let Some(dir) = &args.save_worst {
         for k in worst.iter().map(|w| w.scene) {
-            let scene = evaluation_scene(args.seed, k, args.packaging)?;
+            let scene = evaluation_scene(args.seed, k, args.packaging, args.sensor)?;
             let truth_dir = dir.join(format!("scene-{k}"));
             scene::save(&scene, &truth_dir)
                 .with_context(|| format!("cannot write {}", truth_dir.display()))?;
@@ -592,6 +617,7 @@ pub fn eval_segmentation(args: &EvalSegmentationArgs) -> Result<()> {
         "objects": tally.objects,
         "method": params.method.name(),
         "packaging": args.packaging.name(),
+        "sensor": args.sensor.name(),
         "mean_iou": tally.mean_iou(),
         "count_accuracy": tally.count_accuracy(),
         "scenes_too_few": tally.too_few,
@@ -713,7 +739,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         Some(p) if p.is_dir() => p.join(scene::format::DEPTH_FILE),
         Some(p) => p.clone(),
         None => {
-            let scene = evaluation_scene(7, 2, Packaging::Plain)?;
+            let scene = evaluation_scene(7, 2, Packaging::Plain, Sensor::Kinect)?;
             scene::save(&scene, dir.path())?;
             dir.path().join(scene::format::DEPTH_FILE)
         }
@@ -769,7 +795,7 @@ pub fn bench_import(args: &BenchImportArgs) -> Result<()> {
         let _ = scene_from_frame(frame.clone(), &euclid);
     });
     // The stages on one cloud, the same one a peer gets through --export-cloud.
-    let (shelf, camera, _) = frame.compartment();
+    let (shelf, camera, _) = frame.compartment(&params);
     let bounds = Bounds::around(&shelf, params.margin, params.front_reach);
     let cloud = cloud::pass_through(&cloud::from_depth(&frame.depth, &camera), &bounds);
     let voxel_ms = median_ms(args.runs, || {

@@ -11,7 +11,7 @@ use cairn_core::collapse::learned::input::{per_object_mean, target_input};
 use cairn_core::collapse::learned::{self, LearnedPredictor};
 use cairn_core::collapse::{CollapsePredictor, Counts, Heatmap};
 use cairn_core::io::write_atomic;
-use cairn_core::render::NoiseModel;
+use cairn_core::render::{Sensor, SensorModel};
 use cairn_core::scene;
 use cairn_core::synth::agreement::{AgreementOptions, LabelCounts, label_agreement};
 use cairn_core::synth::dataset::{self, DatasetOptions, Shard, Split};
@@ -39,6 +39,10 @@ pub struct DatasetArgs {
     /// Write only part I of N (counted from 0), so that N processes make one dataset.
     #[arg(long, value_name = "I/N", default_value = "0/1")]
     shard: Shard,
+    /// Depth camera profile the scenes are rendered through: ideal, kinect, structured-light
+    /// or active-stereo.
+    #[arg(long, default_value = "kinect")]
+    sensor: Sensor,
     /// Print a summary as JSON.
     #[arg(long)]
     json: bool,
@@ -49,6 +53,7 @@ pub fn dataset(args: &DatasetArgs) -> Result<()> {
         count: args.count,
         seed: args.seed,
         size: args.size,
+        sensor: args.sensor,
         ..DatasetOptions::default()
     };
     let scenes = dataset::plan(&opts)
@@ -419,7 +424,7 @@ pub fn bench_predict(args: &BenchPredictArgs) -> Result<()> {
             seed: 11,
             disorganized: false,
             build: BuildOptions {
-                noise: Some(NoiseModel::kinect(11)),
+                sensor: Some(SensorModel::kinect(11)),
                 ..BuildOptions::default()
             },
         })?,

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use cairn_core::render::NoiseModel;
+use cairn_core::render::Sensor;
 use cairn_core::scene;
 use cairn_core::synth::{
     self, Arrangement, BuildOptions, GenerateOptions, build_scene, load_boxes,
@@ -20,18 +20,28 @@ pub struct ImageArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 480, value_parser = crate::args::image_side())]
     height: u32,
-    /// Add depth-sensor noise (Gaussian, growing with distance, and drop-outs at edges), seeded.
+    /// Seed of the depth sensor's noise; alone, it picks the Kinect-class profile.
     #[arg(long, value_name = "SEED")]
     noise: Option<u64>,
+    /// The depth camera to imitate: ideal, kinect, structured-light or active-stereo. Without
+    /// it (and without --noise) depth is exact.
+    #[arg(long)]
+    sensor: Option<Sensor>,
 }
 
 impl ImageArgs {
-    fn options(&self, settle: bool) -> BuildOptions {
+    /// The build's options; `scene_seed` seeds the sensor when --noise does not.
+    fn options(&self, settle: bool, scene_seed: u64) -> BuildOptions {
+        let sensor = match (self.sensor, self.noise) {
+            (None, None) => Sensor::Ideal,
+            (None, Some(_)) => Sensor::Kinect,
+            (Some(s), _) => s,
+        };
         BuildOptions {
             settle,
             width: self.width,
             height: self.height,
-            noise: self.noise.map(NoiseModel::kinect),
+            sensor: sensor.model(self.noise.unwrap_or(scene_seed)),
             ..BuildOptions::default()
         }
     }
@@ -75,7 +85,7 @@ pub struct GenerateArgs {
 pub fn build(args: &BuildArgs) -> Result<()> {
     let spec = load_boxes(&args.boxes).map_err(scene::SceneError::Invalid)?;
     let bar = spinner(format!("building {} boxes", spec.boxes.len()));
-    let scene = build_scene(&spec, &args.image.options(!args.no_settle))
+    let scene = build_scene(&spec, &args.image.options(!args.no_settle, 0))
         .with_context(|| format!("cannot build a scene from {}", args.boxes.display()))?;
     bar.finish_and_clear();
     save(&scene, &args.out)
@@ -87,7 +97,7 @@ pub fn generate(args: &GenerateArgs) -> Result<()> {
         objects: args.objects,
         seed: args.seed,
         disorganized: args.disorganized,
-        build: args.image.options(true),
+        build: args.image.options(true, args.seed),
     };
     let bar = spinner(format!(
         "generating a {} scene of {} objects",

@@ -11,6 +11,7 @@ use serde::Deserialize;
 
 use super::ImportError;
 use super::depth::default_rotation;
+use super::lens::{Distortion, LensError};
 use crate::scene::{Camera, DepthImage, Intrinsics, Problem, RgbImage, Shelf};
 
 pub const IMAGE_SCHEMA: &str = "sensor_msgs/msg/Image";
@@ -148,9 +149,12 @@ pub struct BagFrame {
     pub frame_index: usize,
     pub log_time_ns: u64,
     pub frame_id: String,
-    /// The camera info's lens distortion, when it has any (model, coefficients): not corrected,
-    /// so the importer says so.
-    pub distortion: Option<(String, Vec<f64>)>,
+    /// The camera info's lens distortion, already taken out of the depth (and of a colour
+    /// image of the depth's size, registered to it).
+    pub undistorted: Option<Distortion>,
+    /// Why the camera info's distortion could not be taken out (a model Cairn does not know),
+    /// for the importer to warn about.
+    pub distortion_left: Option<String>,
 }
 
 fn bad(file: &Path, field: &str, message: impl Into<String>) -> ImportError {
@@ -415,7 +419,7 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
         decode_depth(schema_of(&depth_topic), &depth_data).map_err(|e| bad(path, &field, e))?;
     let (width, height) = depth.dimensions();
 
-    let mut distortion = None;
+    let (mut undistorted, mut distortion_left) = (None, None);
     let (camera, intrinsics_found) = match &info_msg {
         Some((_, data)) => {
             let info_field = info_topic.clone().unwrap_or_default();
@@ -431,8 +435,10 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
                     ),
                 ));
             }
-            if info.d.iter().any(|&c| c != 0.0) {
-                distortion = Some((info.distortion_model.clone(), info.d.clone()));
+            match Distortion::new(&info.distortion_model, &info.d) {
+                Ok(lens) => undistorted = lens,
+                Err(e @ LensError::UnknownModel(_)) => distortion_left = Some(e.to_string()),
+                Err(e) => return Err(bad(path, &format!("{info_field}.d"), e.to_string())),
             }
             let (fx, fy) = (info.k[0], info.k[4]);
             if !(fx > 0.0 && fy > 0.0) {
@@ -465,6 +471,20 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
         }
         None => None,
     };
+    let (depth, colour) = match &undistorted {
+        Some(lens) => {
+            let k = &camera.intrinsics;
+            let colour = colour.map(|c| {
+                if c.dimensions() == depth.dimensions() {
+                    lens.undistort_colour(&c, k)
+                } else {
+                    c
+                }
+            });
+            (lens.undistort_depth(&depth, k), colour)
+        }
+        None => (depth, colour),
+    };
     Ok(BagFrame {
         depth,
         camera,
@@ -476,7 +496,8 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
         frame_index,
         log_time_ns,
         frame_id,
-        distortion,
+        undistorted,
+        distortion_left,
     })
 }
 
@@ -1065,12 +1086,13 @@ mod tests {
         let got: Vec<f32> = frame.depth.as_raw().clone();
         assert_eq!(got, [0.5, 0.0, 0.7, 0.8, 0.65, 0.655]);
         assert!(frame.intrinsics_found);
-        // Distortion is not corrected, and not dropped in silence either.
-        let (model, d) = frame
-            .distortion
-            .clone()
-            .expect("the distortion is reported");
-        assert_eq!((model.as_str(), d.len()), ("plumb_bob", 5));
+        // The lens's distortion is taken out (too little to move a pixel of this tiny image).
+        assert_eq!(
+            frame.undistorted.map(|d| d.name()),
+            Some("plumb_bob"),
+            "the distortion is corrected"
+        );
+        assert_eq!(frame.distortion_left, None);
         let colour = frame.colour.expect("the JPEG colour topic is read");
         assert_eq!(colour.dimensions(), (3, 2));
         let p = colour.get_pixel(1, 1).0;

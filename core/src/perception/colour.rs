@@ -11,21 +11,11 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Point2, Vector3};
 
-use super::flush::MIN_PART_SIDE;
 use super::segment::{
     DOMINANT_CELL, NONE, Organized, SegmentParams, colour_around, counted, distinct_colours,
     four_neighbours,
 };
 use crate::scene::{ON_EDGE, axes_square_to, convex_hull, in_convex};
-
-/// How near (in chromaticity) a pixel's colour must lie to one of a patch's colours to count
-/// for it, as a share of `colour_join`, the least distance between two of them: at a half, no
-/// pixel counts for two. Pixels between two colours (the blur along a seam) count for none.
-const SIDE_RADIUS_SHARE: f32 = 0.5;
-
-/// The share of a patch's bright pixels its parts' colours must hold together: a patch of
-/// plain goods shows little else, a printed face shows its print's colours as well.
-const PARTS_SHARE: f32 = 0.8;
 
 /// The most colours, and so goods, one patch is cut into.
 const MAX_COLOURS: usize = 4;
@@ -145,7 +135,7 @@ fn colour_parts(
     // A colour gathers the pixels of the cells within `radius` of it, at most the cells of the
     // square around that disc (25 at the default `colour_join`): where even that many cells of
     // a count fall short of `min_patch`, no colour left is a part's.
-    let radius = SIDE_RADIUS_SHARE * params.colour_join;
+    let radius = params.colour_side_share * params.colour_join;
     let across = 2 * (radius / DOMINANT_CELL).ceil() as usize + 1;
     let cells_in_reach = across * across;
     for &(k, n) in &by_count {
@@ -188,7 +178,7 @@ fn colour_parts(
         .filter(|&k| shown[usize::from(k)] >= params.min_patch)
         .collect();
     let held: usize = parts.iter().map(|&k| shown[usize::from(k)]).sum();
-    if parts.len() < 2 || (held as f32) < PARTS_SHARE * bright as f32 {
+    if parts.len() < 2 || (held as f32) < params.colour_parts_share * bright as f32 {
         return None;
     }
     let pixels_of = |k: u8| {
@@ -201,7 +191,7 @@ fn colour_parts(
     // face's edge is a convex part of its own colour too, but most often a narrow one.
     if parts
         .iter()
-        .any(|&k| narrowest_width(frame, pixels_of(k)) < MIN_PART_SIDE)
+        .any(|&k| narrowest_width(frame, pixels_of(k)) < params.flush.min_part_side)
     {
         return None;
     }

@@ -10,6 +10,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 use serde::Deserialize;
 
 use super::ImportError;
+use super::lens::Distortion;
 use crate::scene::format::{MAX_IMAGE_SIDE, ShelfJson};
 use crate::scene::{
     Camera, DepthImage, Intrinsics, Problem, RgbImage, Shelf, rotation_from_euler_xyz_degrees,
@@ -324,6 +325,19 @@ pub struct CameraFile {
     pub shelf: Option<ShelfJson>,
     #[serde(default)]
     pub colour: Option<ColourCameraJson>,
+    /// The depth camera's lens distortion as ROS's CameraInfo gives it; taken out of the depth
+    /// (and of a colour image of the depth's size) on import.
+    #[serde(default)]
+    pub distortion: Option<DistortionJson>,
+}
+
+/// `{"model": "plumb_bob", "coefficients": [k1, k2, p1, p2, k3]}`, or `rational_polynomial`
+/// with eight coefficients.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistortionJson {
+    pub model: String,
+    pub coefficients: Vec<f64>,
 }
 
 /// A colour camera beside the depth camera: its intrinsics and the depth-to-colour transform
@@ -383,8 +397,18 @@ impl CameraFile {
         Ok(file)
     }
 
+    /// The lens distortion to take out; `None` for none (or all coefficients zero).
+    pub fn lens(&self, path: &Path) -> Result<Option<Distortion>, ImportError> {
+        match &self.distortion {
+            None => Ok(None),
+            Some(d) => Distortion::new(&d.model, &d.coefficients)
+                .map_err(|e| problem(path, "distortion", e.to_string())),
+        }
+    }
+
     fn check(&self, path: &Path) -> Result<(), ImportError> {
         check_size(path, self.width, self.height)?;
+        self.lens(path)?;
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(problem(
@@ -735,6 +759,37 @@ mod tests {
     }
 
     #[test]
+    fn a_camera_file_names_its_lens_and_a_lens_cairn_cannot_correct_is_refused_by_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("camera.json");
+        let with = |distortion: &str| {
+            std::fs::write(
+                &path,
+                format!(
+                    r#"{{"width": 64, "height": 48, "fx": 50, "fy": 50, "cx": 31.5, "cy": 23.5,
+                        "distortion": {distortion}}}"#
+                ),
+            )
+            .unwrap();
+            CameraFile::load(&path)
+        };
+        let file =
+            with(r#"{"model": "plumb_bob", "coefficients": [-0.1, 0.01, 0, 0, 0]}"#).unwrap();
+        assert_eq!(
+            file.lens(&path).unwrap().map(|l| l.name()),
+            Some("plumb_bob")
+        );
+        let err = with(r#"{"model": "fisheye", "coefficients": [0.1, 0, 0, 0]}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("camera.json") && err.contains("distortion"),
+            "{err}"
+        );
+        assert!(err.contains("fisheye"), "{err}");
+    }
+
+    #[test]
     fn default_pose_is_the_default_set_up() {
         let file = CameraFile {
             width: 640,
@@ -747,6 +802,7 @@ mod tests {
             rotation: None,
             shelf: None,
             colour: None,
+            distortion: None,
         };
         let setup = file.setup();
         let reference = Camera::default_for(&Shelf::default(), 640, 480);

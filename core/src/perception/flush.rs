@@ -20,37 +20,73 @@ use super::plane::least_squares;
 use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
 use crate::scene::{ON_EDGE, convex_hull, in_convex};
 
-/// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
-const CELL: f64 = 0.004;
-/// The fewest pixels a face needs to be judged.
-const MIN_FACE_PIXELS: usize = 4000;
-/// Smaller patches are edge bands and noise, too few points for a plane; they stay with
-/// whatever part they border.
-const MIN_PATCH_PIXELS: usize = 100;
-/// Each part of a cut face is at least this long and wide, metres.
-pub(super) const MIN_PART_SIDE: f64 = 0.03;
-/// The open area a cut must explain, square metres. Goods in front often hide part of a
-/// notch, so the open part of a true one can be small; much less lets wrong cuts through.
-const MIN_NOTCH_AREA: f64 = 4e-4;
-/// Faces further from flat than this (RMS, metres) are not judged for notches.
-const MAX_FACE_RMS: f64 = 0.004;
-/// Each part of a step cut is flatter than this (RMS, metres).
-const MAX_STEP_PART_RMS: f64 = 0.003;
-/// Faces further from flat than this are not judged at all: two fronts a step apart are
-/// less flat than one, but a face bent further is no pair of planes.
-const MAX_STEP_FACE_RMS: f64 = 0.008;
-/// A step cut must take away at least this share of the squared distances from one plane.
-const MIN_STEP_GAIN: f64 = 0.3;
-/// Width in cells of the strips either side of a step cut whose heights must differ.
-const STEP_STRIP: usize = 3;
-/// Sides of a face's outline this close to square with each other run along one box's axes,
-/// radians, four times over (see `grid_axis`): about five degrees.
-const OUTLINE_ALIGNED: f64 = 4.0 * 5.0 * std::f64::consts::PI / 180.0;
-/// How much more of a face's outline must run along other axes than along its smallest
-/// rectangle's for the grid to follow them.
-const OUTLINE_GAIN: f64 = 1.3;
-/// How deep cuts go: a face is cut, and each of its parts may be cut once more.
-const MAX_CUTS: usize = 2;
+/// The rules flush faces are judged by (`SegmentParams::flush`, `flush.*` on the command line).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlushParams {
+    /// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
+    pub cell: f64,
+    /// The fewest pixels a face needs to be judged.
+    pub min_face_pixels: usize,
+    /// Smaller patches are edge bands and noise, too few points for a plane; they stay with
+    /// whatever part they border.
+    pub min_patch_pixels: usize,
+    /// Each part of a cut face is at least this long and wide, metres.
+    pub min_part_side: f64,
+    /// The open area a cut must explain, square metres. Goods in front often hide part of a
+    /// notch, so the open part of a true one can be small; much less lets wrong cuts through.
+    pub min_notch_area: f64,
+    /// Faces further from flat than this (RMS, metres) are not judged for notches.
+    pub max_face_rms: f64,
+    /// Each part of a step cut is flatter than this (RMS, metres).
+    pub max_step_part_rms: f64,
+    /// Faces further from flat than this are not judged at all: two fronts a step apart are
+    /// less flat than one, but a face bent further is no pair of planes.
+    pub max_step_face_rms: f64,
+    /// A step cut must take away at least this share of the squared distances from one plane.
+    pub min_step_gain: f64,
+    /// Width in cells of the strips either side of a step cut whose heights must differ.
+    pub step_strip: usize,
+    /// Sides of a face's outline this close to square with each other run along one box's
+    /// axes, radians (see `grid_axis`).
+    pub outline_aligned: f64,
+    /// How much more of a face's outline must run along other axes than along its smallest
+    /// rectangle's for the grid to follow them.
+    pub outline_gain: f64,
+    /// How deep cuts go: a face is cut, and each of its parts may be cut once more.
+    pub max_cuts: usize,
+}
+
+impl Default for FlushParams {
+    fn default() -> Self {
+        Self {
+            cell: 0.004,
+            min_face_pixels: 4000,
+            min_patch_pixels: 100,
+            min_part_side: 0.03,
+            min_notch_area: 4e-4,
+            max_face_rms: 0.004,
+            max_step_part_rms: 0.003,
+            max_step_face_rms: 0.008,
+            min_step_gain: 0.3,
+            step_strip: 3,
+            outline_aligned: 5f64.to_radians(),
+            outline_gain: 1.3,
+            max_cuts: 2,
+        }
+    }
+}
+
+impl FlushParams {
+    /// Rows and columns without a run of this many filled cells are no part of a box's
+    /// rectangle, and notches are at least this many cells across.
+    fn min_run(&self) -> usize {
+        (self.min_part_side / self.cell).ceil() as usize / 2
+    }
+
+    fn min_side(&self) -> usize {
+        (self.min_part_side / self.cell).ceil() as usize
+    }
+}
 
 /// What a cell of a face's rectangle holds.
 #[derive(Debug, Clone, Copy, Default)]
@@ -92,6 +128,7 @@ struct FaceGrid {
     notches_judged: bool,
     /// The cell of each of the face's pixels, in the order they were given.
     cell_of: Vec<usize>,
+    rules: FlushParams,
 }
 
 /// A range of grid cells, `[u0, u1) x [v0, v1)`.
@@ -163,7 +200,7 @@ impl Seam {
     fn parts_two_fronts(&self, params: &SegmentParams) -> bool {
         let stepped = params.step_depth > 0.0 && self.gap >= f64::from(params.step_depth);
         let bent = params.crease_angle > 0.0 && self.bend >= f64::from(params.crease_angle);
-        (stepped || bent) && self.gain >= MIN_STEP_GAIN
+        (stepped || bent) && self.gain >= params.flush.min_step_gain
     }
 }
 
@@ -235,13 +272,13 @@ impl FaceGrid {
         let ((ca, ea), (cb, eb), (c, e)) = (sa.fit()?, sb.fit()?, both.fit()?);
         // Each front is flat on its own; a part that is not is a face and a piece of another
         // that region growing took across their rim, not a second front.
-        let flat =
-            |sse: f64, s: &HeightSums| sse <= MAX_STEP_PART_RMS * MAX_STEP_PART_RMS * s.pixels;
+        let rms_limit = self.rules.max_step_part_rms;
+        let flat = |sse: f64, s: &HeightSums| sse <= rms_limit * rms_limit * s.pixels;
         if e <= 0.0 || !flat(ea, &sa) || !flat(eb, &sb) {
             return None;
         }
         // Residual heights over the one plane in the strips either side of the cut.
-        let (strip_a, strip_b) = beside_cut(a, b, across_u, STEP_STRIP);
+        let (strip_a, strip_b) = beside_cut(a, b, across_u, self.rules.step_strip);
         let strips = [strip_a, strip_b].map(|strip| {
             self.filled_cells(strip)
                 .fold((0.0, 0.0), |(sum, pixels), (x, cell)| {
@@ -275,14 +312,15 @@ impl FaceGrid {
         }
         if seam_pixels == 0.0
             || strips.iter().any(|s| s.1 == 0.0)
-            || touching < min_run()
+            || touching < self.rules.min_run()
             || 2 * touching < along
         {
             return None;
         }
         let jump = (strips[0].0 / strips[0].1 - strips[1].0 / strips[1].1).abs();
         // Each plane's normal in (u, v, height), with u and v in metres.
-        let normal = |k: &Vector3<f64>| Vector3::new(-k.y / CELL, -k.z / CELL, 1.0).normalize();
+        let cell = self.rules.cell;
+        let normal = |k: &Vector3<f64>| Vector3::new(-k.y / cell, -k.z / cell, 1.0).normalize();
         Some(Seam {
             gap: (apart / seam_pixels).min(jump),
             bend: normal(&ca).dot(&normal(&cb)).clamp(-1.0, 1.0).acos(),
@@ -390,12 +428,12 @@ impl FaceGrid {
     /// ranges, if the cut explains enough open cells or parts two planes a step apart. A step
     /// is found where its seam lies, so a step cut goes before any notch cut.
     fn best_cut(&self, part: Range, params: &SegmentParams) -> Option<(Range, Range)> {
-        let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
-        let min_run = min_run();
+        let min_side = self.rules.min_side();
+        let min_run = self.rules.min_run();
         let whole = self.tight(part, min_run)?;
         let filled_whole = self.count(whole, Cell::is_filled);
         let min_open = (f64::from(params.notch_share) * filled_whole as f64)
-            .max(MIN_NOTCH_AREA / (CELL * CELL));
+            .max(self.rules.min_notch_area / (self.rules.cell * self.rules.cell));
         let mut best: Option<((usize, std::cmp::Reverse<usize>), Range, Range)> = None;
         let mut best_step: Option<(f64, Range, Range)> = None;
         let mut consider = |a: Range, b: Range, across_u: bool| {
@@ -476,7 +514,7 @@ impl FaceGrid {
     /// `waist_width`, grown back over the face; the cut must explain as much open space as a
     /// notch cut.
     fn waist_cut(&self, params: &SegmentParams) -> Option<Vec<u8>> {
-        let wear = (f64::from(params.waist_width) / (2.0 * CELL)).round() as usize;
+        let wear = (f64::from(params.waist_width) / (2.0 * self.rules.cell)).round() as usize;
         if !self.notches_judged || wear == 0 {
             return None;
         }
@@ -494,11 +532,11 @@ impl FaceGrid {
         let in_whole = open_inside(&whole);
         let open_in_whole = in_whole.iter().filter(|&&x| x).count();
         let min_open = (f64::from(params.notch_share) * filled_count as f64)
-            .max(MIN_NOTCH_AREA / (CELL * CELL));
+            .max(self.rules.min_notch_area / (self.rules.cell * self.rules.cell));
         if (open_in_whole as f64) < min_open {
             return None;
         }
-        let min_side = (MIN_PART_SIDE / CELL).ceil() as usize;
+        let min_side = self.rules.min_side();
         let mut core = filled.clone();
         for _ in 0..wear {
             core = (0..core.len())
@@ -654,7 +692,7 @@ fn rectangle_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
 /// For one box's front that is a side of the smallest rectangle around the face. For an L or
 /// a T of fronts turned alike, that rectangle can lie along the edge that bridges the notch,
 /// and then most of the outline runs along other axes, which are taken instead.
-fn grid_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
+fn grid_axis(hull: &[Point2<f64>], rules: &FlushParams) -> Vector2<f64> {
     // Directions are compared four times over, so that sides square to each other agree.
     let edges: Vec<(f64, f64)> = (0..hull.len())
         .filter_map(|i| {
@@ -667,7 +705,7 @@ fn grid_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
     let along = |angle: f64| {
         let (mut sum, mut aligned) = (Vector2::zeros(), 0.0);
         for &(other, length) in &edges {
-            if (other - angle).cos() >= OUTLINE_ALIGNED.cos() {
+            if (other - angle).cos() >= (4.0 * rules.outline_aligned).cos() {
                 sum += Vector2::new(other.cos(), other.sin()) * length;
                 aligned += length;
             }
@@ -684,7 +722,7 @@ fn grid_axis(hull: &[Point2<f64>]) -> Vector2<f64> {
                 (0.0, 0.0),
                 |best, next| if next.0 > best.0 { next } else { best },
             );
-    if outline_aligned > OUTLINE_GAIN * rectangle_aligned {
+    if outline_aligned > rules.outline_gain * rectangle_aligned {
         Vector2::new(outline.cos(), outline.sin())
     } else {
         rectangle
@@ -699,12 +737,13 @@ fn face_grid(
     in_face: &dyn Fn(usize) -> bool,
     params: &SegmentParams,
 ) -> Option<FaceGrid> {
-    if pixels.len() < MIN_FACE_PIXELS {
+    let rules = params.flush;
+    if pixels.len() < rules.min_face_pixels {
         return None;
     }
     let eye = frame.eye.cast::<f64>();
     let (centroid, normal, rms) = facing_plane(pixels, frame, &eye)?;
-    if rms > MAX_STEP_FACE_RMS {
+    if rms > rules.max_step_face_rms {
         return None;
     }
     let points: Vec<Point3<f64>> = pixels.iter().map(|&i| frame.points[i].cast()).collect();
@@ -717,7 +756,7 @@ fn face_grid(
         .iter()
         .map(|p| Point2::new((p - centroid).dot(&e1), (p - centroid).dot(&e2)))
         .collect();
-    let axis = grid_axis(&convex_hull(flat));
+    let axis = grid_axis(&convex_hull(flat), &rules);
     let (u_dir, v_dir) = (e1 * axis.x + e2 * axis.y, e1 * -axis.y + e2 * axis.x);
     let to_grid =
         |p: &Point3<f64>| Vector2::new((p - centroid).dot(&u_dir), (p - centroid).dot(&v_dir));
@@ -728,10 +767,10 @@ fn face_grid(
     let hi = grid_points
         .iter()
         .fold(Vector2::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
-    let nu = ((hi.x - lo.x) / CELL).floor() as usize + 1;
-    let nv = ((hi.y - lo.y) / CELL).floor() as usize + 1;
+    let nu = ((hi.x - lo.x) / rules.cell).floor() as usize + 1;
+    let nv = ((hi.y - lo.y) / rules.cell).floor() as usize + 1;
     let index = |q: &Vector2<f64>| -> Option<usize> {
-        let (u, v) = ((q.x - lo.x) / CELL, (q.y - lo.y) / CELL);
+        let (u, v) = ((q.x - lo.x) / rules.cell, (q.y - lo.y) / rules.cell);
         (u >= 0.0 && v >= 0.0 && (u as usize) < nu && (v as usize) < nv)
             .then(|| v as usize * nu + u as usize)
     };
@@ -752,9 +791,10 @@ fn face_grid(
         cells,
         notches_judged: false,
         cell_of,
+        rules,
     };
     // A face that fills nearly all of its rectangle has too little room for a notch, and a
-    // notch beside a face bent past MAX_FACE_RMS says little: most faces are judged for steps
+    // notch beside a face bent past `max_face_rms` says little: most faces are judged for steps
     // alone, without the costlier look around them.
     let whole = grid.tight(
         Range {
@@ -763,14 +803,14 @@ fn face_grid(
             v0: 0,
             v1: nv,
         },
-        min_run(),
+        rules.min_run(),
     )?;
     let filled = grid.count(whole, Cell::is_filled) as f64;
     let room = whole.area() as f64 - filled;
-    if rms > MAX_FACE_RMS
+    if rms > rules.max_face_rms
         || params.notch_share <= 0.0
         || room < f64::from(params.notch_share) * filled
-        || room * CELL * CELL < MIN_NOTCH_AREA
+        || room * rules.cell * rules.cell < rules.min_notch_area
     {
         return Some(grid);
     }
@@ -835,12 +875,6 @@ fn face_grid(
     Some(grid)
 }
 
-/// Rows and columns without a run of this many filled cells are no part of a box's
-/// rectangle, and notches are at least this many cells across.
-fn min_run() -> usize {
-    (MIN_PART_SIDE / CELL).ceil() as usize / 2
-}
-
 /// The rectangles of the parts a face's grid is cut into; one part when nothing is cut.
 fn cut_face(grid: &FaceGrid, params: &SegmentParams) -> Vec<Range> {
     let all = Range {
@@ -852,7 +886,7 @@ fn cut_face(grid: &FaceGrid, params: &SegmentParams) -> Vec<Range> {
     let mut todo = vec![(all, 0usize)];
     let mut parts = Vec::new();
     while let Some((part, depth)) = todo.pop() {
-        match (depth < MAX_CUTS)
+        match (depth < params.flush.max_cuts)
             .then(|| grid.best_cut(part, params))
             .flatten()
         {
@@ -862,7 +896,7 @@ fn cut_face(grid: &FaceGrid, params: &SegmentParams) -> Vec<Range> {
             }
             // A pixel goes to the part whose rectangle is nearest, not to the side of the cut
             // its cell is on: cells along the seam hold some of each box.
-            None => parts.extend(grid.tight(part, min_run())),
+            None => parts.extend(grid.tight(part, params.flush.min_run())),
         }
     }
     parts
@@ -925,7 +959,7 @@ pub(super) fn split_flush_faces(
         mine.sort_by_key(|(_, px)| std::cmp::Reverse(px.len()));
         let mut groups: Vec<(Point3<f64>, Vector3<f64>, Vec<u32>)> = Vec::new();
         for (face, px) in &mine {
-            if px.len() < MIN_PATCH_PIXELS {
+            if px.len() < params.flush.min_patch_pixels {
                 continue;
             }
             let Some((c, n, _)) = facing_plane(px, frame, &eye) else {
@@ -1090,9 +1124,9 @@ mod tests {
             "the rectangle is turned"
         );
         assert!(
-            off_by(grid_axis(&hull)) < 1.0,
+            off_by(grid_axis(&hull, &FlushParams::default())) < 1.0,
             "{}",
-            square_angle(grid_axis(&hull))
+            square_angle(grid_axis(&hull, &FlushParams::default()))
         );
     }
 
@@ -1106,7 +1140,7 @@ mod tests {
                 .map(|&(x, y)| Point2::new(x * c - y * s, x * s + y * c))
                 .collect(),
         );
-        assert!((square_angle(grid_axis(&hull)) - 20.0).abs() < 1e-6);
+        assert!((square_angle(grid_axis(&hull, &FlushParams::default())) - 20.0).abs() < 1e-6);
     }
 
     #[test]
@@ -1130,6 +1164,7 @@ mod tests {
             cells,
             notches_judged: false,
             cell_of: Vec::new(),
+            rules: FlushParams::default(),
         };
         let all = Range {
             u0: 0,
@@ -1137,11 +1172,16 @@ mod tests {
             v0: 0,
             v1: nv,
         };
-        let scattered = grid(cells.clone()).tight(all, min_run());
+        let scattered = grid(cells.clone()).tight(all, FlushParams::default().min_run());
         assert_eq!(scattered.map(|r| r.u1), Some(10));
         for v in 2..7 {
             cells[v * nu + 12].filled = 1;
         }
-        assert_eq!(grid(cells).tight(all, min_run()).map(|r| r.u1), Some(13));
+        assert_eq!(
+            grid(cells)
+                .tight(all, FlushParams::default().min_run())
+                .map(|r| r.u1),
+            Some(13)
+        );
     }
 }

@@ -10,6 +10,7 @@ pub mod correct;
 pub mod depth;
 pub mod evaluate;
 mod flush;
+pub mod lens;
 pub mod obb;
 mod occlusion;
 pub mod plane;
@@ -57,10 +58,10 @@ pub struct Frame {
 impl Frame {
     /// The compartment the frame is segmented in, the camera in its frame, and how far its
     /// walls are to be trusted: the set-up's shelf, or one fitted around what the frame shows.
-    pub fn compartment(&self) -> (Shelf, Camera, segment::Walls) {
+    pub fn compartment(&self, params: &SegmentParams) -> (Shelf, Camera, segment::Walls) {
         match self.shelf {
             Some(shelf) => (shelf, self.camera, segment::Walls::Given),
-            None => match shelf::fit_around(&self.depth, &self.camera) {
+            None => match shelf::fit_around(&self.depth, &self.camera, params.fit_stray_share) {
                 Some((shelf, camera)) => (shelf, camera, segment::Walls::Seen),
                 None => (Shelf::default(), self.camera, segment::Walls::Seen),
             },
@@ -71,8 +72,12 @@ impl Frame {
 /// Segments a frame and makes a scene of it. Objects are labelled `object-N`; support relations
 /// are left for an annotator or a predictor.
 pub fn scene_from_frame(frame: Frame, params: &SegmentParams) -> (Scene, Segmentation) {
-    let (shelf, camera, walls) = frame.compartment();
-    let k = resolution::factor(frame.depth.width(), frame.depth.height());
+    let (shelf, camera, walls) = frame.compartment(params);
+    let k = resolution::factor(
+        frame.depth.width(),
+        frame.depth.height(),
+        params.working_pixels,
+    );
     let seg = if k == 1 {
         segment::segment_with_walls(
             &frame.depth,

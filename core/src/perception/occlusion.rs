@@ -157,14 +157,6 @@ impl Piece {
     }
 }
 
-/// How far (pixels, across and down) the edge of a nearer surface reaches: the holes and
-/// mixed points the sensor gives along an occluder's outline.
-const EDGE_BAND: usize = 2;
-
-/// How far (pixels, across and down) from a face the band its box's next face takes of its
-/// edge reaches.
-const OWN_BAND: usize = 3;
-
 /// The cells of a `width`-wide grid of `height` rows within `band` cells, across and down, of
 /// a cell that `picked` chooses.
 fn within(picked: impl Fn(usize) -> bool, width: usize, height: usize, band: usize) -> Vec<bool> {
@@ -189,9 +181,9 @@ struct Inside {
     nearer: usize,
     /// Anything else with a return: the background behind the plane, another object in it,
     /// the shelf. Not the band of the two faces' edges that their objects' other faces took
-    /// (see `OWN_BAND`).
+    /// (see `SegmentParams::own_band`).
     stray: usize,
-    /// Whether the nearer surfaces, with the band of `EDGE_BAND` px along their outline, cut
+    /// Whether the nearer surfaces, with the band of `SegmentParams::occluder_band` px along their outline, cut
     /// the two faces apart inside the hull. Two boxes flush side by side are joined by the
     /// narrow gap between them, which shows the wall behind or nothing; a face seen on both
     /// sides of an occluder is not.
@@ -207,19 +199,6 @@ struct Inside {
     /// Of two square faces: how far each reaches along the line where their planes cross.
     along_crease: [Option<(f64, f64)>; 2],
 }
-
-/// Of two square faces of one box, the share of the shorter one's reach along their crease
-/// that the other's must cover. It is small because a box seen past a narrower one may show
-/// one face along most of their edge and the other only at one end of it.
-const MIN_CREASE_OVERLAP: f64 = 0.15;
-
-/// How near world up (the cosine) a face's normal must be for it to count as a top.
-const MIN_TOP_UP: f64 = 0.9;
-
-/// How far apart (metres) what shows of a top and of a front beside it may end along their
-/// shared edge when only the front comes up to the top's plane: the stretch of the edge that
-/// goods in front of the box hide.
-const MAX_HIDDEN_EDGE: f64 = 0.05;
 
 /// Which of the two faces a pixel shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -262,7 +241,9 @@ fn inside(
     piece: &Piece,
     planes: &[(Vector3<f64>, Vector3<f64>)],
     nearer_by: f64,
+    params: &SegmentParams,
 ) -> Inside {
+    let own_band = params.own_band;
     let hull = piece.hull();
     let mut tally = Inside {
         reach: [f64::MIN; 2],
@@ -400,10 +381,10 @@ fn inside(
     // Only stray cells are asked, so their neighbourhoods are looked at directly.
     let own_edge = |k: usize| {
         let (x, y) = (k % gw, k / gw);
-        let mut outline = x.min(y) < OWN_BAND || x + OWN_BAND >= gw || y + OWN_BAND >= gh;
+        let mut outline = x.min(y) < own_band || x + own_band >= gw || y + own_band >= gh;
         let mut face = false;
-        for ny in y.saturating_sub(OWN_BAND)..=(y + OWN_BAND).min(gh - 1) {
-            for nx in x.saturating_sub(OWN_BAND)..=(x + OWN_BAND).min(gw - 1) {
+        for ny in y.saturating_sub(own_band)..=(y + own_band).min(gh - 1) {
+            for nx in x.saturating_sub(own_band)..=(x + own_band).min(gw - 1) {
                 match grid[ny * gw + nx] {
                     Cell::Object(_) => face = true,
                     Cell::Outside => outline = true,
@@ -427,7 +408,7 @@ fn inside(
     tally.separated = true;
     // The band along a nearer surface's outline is its edge, where depth mixes near and far
     // into holes and stray points: no path runs along it.
-    let edge = within(|k| grid[k] == Cell::Nearer, gw, gh, EDGE_BAND);
+    let edge = within(|k| grid[k] == Cell::Nearer, gw, gh, params.occluder_band);
     while let Some(k) = queue.pop() {
         for j in four_neighbours(k, gw, gh) {
             if seen[j] {
@@ -521,8 +502,7 @@ pub(super) fn join_occluded(
     // a box's top borders both pieces of its front, and region growing leaves the second
     // piece apart when its edge with the top fails a test.) Objects a few pixels apart along a
     // row or column are neighbours: an occluder borders what it hides across the sensor's
-    // shadow at its edge.
-    const NEIGHBOUR_REACH: usize = 3;
+    // shadow at its edge (`occluder_reach`).
     let mut touching: HashSet<(u32, u32)> = HashSet::new();
     let mut neighbours: HashSet<(u32, u32)> = HashSet::new();
     for i in 0..w * h {
@@ -531,7 +511,7 @@ pub(super) fn join_occluded(
             continue;
         }
         let (x, y) = (i % w, i / w);
-        for k in 1..=NEIGHBOUR_REACH {
+        for k in 1..=params.occluder_reach {
             for j in [
                 (x + k < w).then_some(i + k),
                 (y + k < h).then_some(i + k * w),
@@ -611,7 +591,7 @@ pub(super) fn join_occluded(
                         .dot(&(smaller_centroid - larger_centroid))
                         .abs()
                         <= distance)
-                    || (larger_normal.z < MIN_TOP_UP
+                    || (larger_normal.z < params.top_up
                         && smaller.thin_in_plane(&larger_centroid, &larger_normal, distance / 2.0));
                 // Two faces of one box whose shared edge is hidden: square to each other, each
                 // behind the other's plane.
@@ -686,7 +666,7 @@ pub(super) fn join_occluded(
                     f if fb.contains(&f) => Side::Second,
                     _ => Side::Neither,
                 };
-                let tally = inside(frame, labels, side, &joined, &surface, distance);
+                let tally = inside(frame, labels, side, &joined, &surface, distance, params);
                 let hull = (tally.own + tally.nearer + tally.stray).max(1) as f64;
                 let stray = tally.stray as f64 / hull;
                 let beyond = tally.beyond_crease as f64 / tally.own.max(1) as f64;
@@ -721,8 +701,9 @@ pub(super) fn join_occluded(
                 // front still comes up to the top's plane, and the two end near each other
                 // along their edge. (A box of the same height beside it meets the plane too;
                 // the hidden stretch of edge is what keeps most of those apart.)
-                let front_meets_top = gap <= MAX_HIDDEN_EDGE
-                    && ((reaches(0) && nb.z >= MIN_TOP_UP) || (reaches(1) && na.z >= MIN_TOP_UP));
+                let top_up = params.top_up;
+                let front_meets_top = gap <= params.hidden_edge
+                    && ((reaches(0) && nb.z >= top_up) || (reaches(1) && na.z >= top_up));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
                     let gc = root(&group, c);
                     gc != ga
@@ -732,7 +713,7 @@ pub(super) fn join_occluded(
                 });
                 if stray <= f64::from(params.occluded_stray)
                     && beyond <= f64::from(params.occluded_stray)
-                    && (one_colour || overlap >= MIN_CREASE_OVERLAP || meet || front_meets_top)
+                    && (one_colour || overlap >= params.crease_overlap || meet || front_meets_top)
                     && tally.separated
                     && occluder_borders_both
                     && best.is_none_or(|b| stray < b.0)

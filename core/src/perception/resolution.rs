@@ -5,13 +5,10 @@
 
 use crate::scene::{Camera, DepthImage, Intrinsics, LabelImage, RgbImage};
 
-/// The image area the segmentation's pixel parameters are set for.
-pub const WORKING_PIXELS: f64 = 640.0 * 480.0;
-
-/// The whole number of camera pixels per working pixel along each side (1: the frame is used
-/// as it is).
-pub fn factor(width: u32, height: u32) -> u32 {
-    let ratio = (f64::from(width) * f64::from(height) / WORKING_PIXELS).sqrt();
+/// The whole number of camera pixels per working pixel along each side for a working area of
+/// `working_pixels` (`SegmentParams::working_pixels`; 1: the frame is used as it is).
+pub fn factor(width: u32, height: u32, working_pixels: f64) -> u32 {
+    let ratio = (f64::from(width) * f64::from(height) / working_pixels).sqrt();
     (ratio.round() as u32).clamp(1, width.min(height).max(1))
 }
 
@@ -102,13 +99,15 @@ mod tests {
     use super::*;
     use crate::scene::Shelf;
 
+    const W: f64 = 640.0 * 480.0;
+
     #[test]
     fn frames_about_the_working_size_are_used_as_they_are() {
-        assert_eq!(factor(640, 480), 1);
-        assert_eq!(factor(608, 486), 1);
-        assert_eq!(factor(1280, 1024), 2);
-        assert_eq!(factor(1920, 1080), 3);
-        assert_eq!(factor(160, 120), 1);
+        assert_eq!(factor(640, 480, W), 1);
+        assert_eq!(factor(608, 486, W), 1);
+        assert_eq!(factor(1280, 1024, W), 2);
+        assert_eq!(factor(1920, 1080, W), 3);
+        assert_eq!(factor(160, 120, W), 1);
     }
 
     #[test]

@@ -14,6 +14,7 @@ use nalgebra::{Point3, Vector3};
 use super::cloud::{self, Bounds};
 use super::cluster::euclidean_clusters;
 use super::colour::{goods_parts, same_part};
+pub use super::flush::FlushParams;
 use super::flush::split_flush_faces;
 use super::obb::{DecompositionParams, decompose, face_box};
 use super::occlusion::join_occluded;
@@ -185,6 +186,86 @@ pub struct SegmentParams {
     /// Imported boxes thinner than this along the viewing direction are extended away from the
     /// camera: a camera sees the front of a box, not its depth.
     pub min_thickness: f32,
+
+    // The finer rules of the stages, each documented where it acts.
+    /// Colour: a pixel's chromaticity is unknown where r + g + b is under this, noise swamping
+    /// the shares.
+    pub min_brightness: f32,
+    /// Colour: the fewest bright pixels a patch must have for a dominant colour...
+    pub dominant_pixels: u32,
+    /// ...and the share of them its dominant colour must hold. A plain face shows its colour
+    /// over 97 % and more; on printed packaging a band, a logo and text can be most of what
+    /// shows of a face partly hidden, and a colour held by only 60 % split such boxes.
+    pub dominant_share: f32,
+    /// A fitted compartment's plane is a wall only when its surface spans at least this share
+    /// of the compartment along each of its own axes...
+    pub wall_span: f32,
+    /// ...and at most this share of its image region shows no return or something behind it:
+    /// a real wall is seen wherever nothing stands in front of it.
+    pub wall_gaps: f32,
+    /// Region growing: a small region and the neighbour it would join, each with at least
+    /// this many pixels with a normal...
+    pub hollow_pixels: usize,
+    /// ...whose normals turn by at least this angle...
+    pub hollow_turn: f32,
+    /// ...and whose edge is concave by at least this much (convexity score, negated), are two
+    /// surfaces: a face of a small box behind or on the neighbour, not noise on it.
+    pub small_hollow: f32,
+    /// Bands (a top seen at a grazing angle, the mixed edge of a face) are objects of fewer
+    /// than this many pixels with no pixel deep inside...
+    pub band_pixels: usize,
+    /// ...at most this many pixels wide (pixels per pixel of the border they join along)...
+    pub band_width: usize,
+    /// ...that join an object across an edge no more concave than this.
+    pub band_hollow: f32,
+    /// A pixel lies deep inside its patch when it is the middle of a square this many pixels
+    /// wide all in the patch: a patch's normal is sure where it has many.
+    pub deep_width: usize,
+    /// A thread of a patch (a piece nowhere `sliver_width` wide running between two other
+    /// patches) has at least this many pixels...
+    pub min_thread_pixels: usize,
+    /// ...and its patch is at least this many times its size.
+    pub patch_per_thread: usize,
+    /// Two faces of one small box are at least this angle apart (small faces' normals are
+    /// noisy)...
+    pub small_box_turn: f32,
+    /// ...and touch across at most this many pixels without a return.
+    pub hole_reach: usize,
+    /// Faces cut in two by something in front: objects this many pixels apart along a row or
+    /// column border each other (an occluder borders what it hides across the sensor's shadow
+    /// at its edge)...
+    pub occluder_reach: usize,
+    /// ...the band (pixels) along a nearer surface's outline where depth mixes near and far,
+    /// through which no path between the two pieces runs...
+    pub occluder_band: usize,
+    /// ...the band (pixels) of a face's edge that its box's next face takes, which is no
+    /// stray surface inside the pieces' outline...
+    pub own_band: usize,
+    /// ...of two square faces, the share of the shorter one's reach along their crease the
+    /// other's must cover (small: a box seen past a narrower one may show one face along most
+    /// of their edge and the other only at one end)...
+    pub crease_overlap: f64,
+    /// ...how far apart what shows of a top and of a front beside it may end along their edge
+    /// when only the front comes up to the top's plane: the stretch goods in front hide...
+    pub hidden_edge: f64,
+    /// ...and the cosine with world up from which a face counts as a top.
+    pub top_up: f64,
+    /// Colour: a pixel counts for one of a patch's colours when it lies within this share of
+    /// `colour_join` of it (at a half no pixel counts for two; pixels of the blur along a seam
+    /// count for none)...
+    pub colour_side_share: f32,
+    /// ...and a patch is goods of several colours only when its parts' colours hold this
+    /// share of its bright pixels together (a printed face shows its print's colours too).
+    pub colour_parts_share: f32,
+    /// A fitted compartment leaves out this share of the points at each end of each axis:
+    /// stray returns (flying pixels, ringing), not the extent of what is seen.
+    pub fit_stray_share: f64,
+    /// The image area (pixels) the pixel counts and widths above are set for: a larger frame
+    /// is reduced by a whole factor to about this size first (docs/import.md).
+    pub working_pixels: f64,
+    /// How the fronts of goods standing flush are told apart (`notch_share`, `step_depth`,
+    /// `crease_angle` and `waist_width` say when; these say on what).
+    pub flush: FlushParams,
 }
 
 impl Default for SegmentParams {
@@ -231,6 +312,33 @@ impl Default for SegmentParams {
             fill_passes: 2,
             second_face_share: 0.1,
             min_thickness: 0.02,
+            min_brightness: 60.0,
+            dominant_pixels: 100,
+            dominant_share: 0.8,
+            wall_span: 0.5,
+            wall_gaps: 0.25,
+            hollow_pixels: 50,
+            hollow_turn: 45f32.to_radians(),
+            small_hollow: 0.1,
+            band_pixels: 1000,
+            band_width: 8,
+            band_hollow: 0.1,
+            deep_width: 12,
+            min_thread_pixels: 40,
+            patch_per_thread: 5,
+            small_box_turn: 60f32.to_radians(),
+            hole_reach: 3,
+            occluder_reach: 3,
+            occluder_band: 2,
+            own_band: 3,
+            crease_overlap: 0.15,
+            hidden_edge: 0.05,
+            top_up: 0.9,
+            colour_side_share: 0.5,
+            colour_parts_share: 0.8,
+            fit_stray_share: 0.002,
+            working_pixels: 640.0 * 480.0,
+            flush: FlushParams::default(),
         }
     }
 }
@@ -239,6 +347,8 @@ impl Default for SegmentParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamUnit {
     Millimetres,
+    /// An area, in square millimetres.
+    SquareMillimetres,
     Degrees,
     /// A plain number (a share, a cosine, a chromaticity distance).
     Number,
@@ -264,6 +374,7 @@ impl ParamRange {
     fn describe(&self) -> String {
         let what = match self.unit {
             ParamUnit::Millimetres => "a length in millimetres",
+            ParamUnit::SquareMillimetres => "an area in square millimetres",
             ParamUnit::Degrees => "an angle in degrees",
             ParamUnit::Number => "a number",
             ParamUnit::Count => "a whole number",
@@ -332,6 +443,45 @@ impl SegmentParams {
         "fill_passes",
         "second_face_share",
         "min_thickness",
+        "min_brightness",
+        "dominant_pixels",
+        "dominant_share",
+        "wall_span",
+        "wall_gaps",
+        "hollow_pixels",
+        "hollow_turn",
+        "small_hollow",
+        "band_pixels",
+        "band_width",
+        "band_hollow",
+        "deep_width",
+        "min_thread_pixels",
+        "patch_per_thread",
+        "small_box_turn",
+        "hole_reach",
+        "occluder_reach",
+        "occluder_band",
+        "own_band",
+        "crease_overlap",
+        "hidden_edge",
+        "top_up",
+        "colour_side_share",
+        "colour_parts_share",
+        "fit_stray_share",
+        "working_pixels",
+        "flush.cell",
+        "flush.min_face_pixels",
+        "flush.min_patch_pixels",
+        "flush.min_part_side",
+        "flush.min_notch_area",
+        "flush.max_face_rms",
+        "flush.max_step_part_rms",
+        "flush.max_step_face_rms",
+        "flush.min_step_gain",
+        "flush.step_strip",
+        "flush.outline_aligned",
+        "flush.outline_gain",
+        "flush.max_cuts",
     ];
 
     /// The values `name` takes; `None` for no such numeric parameter.
@@ -340,7 +490,7 @@ impl SegmentParams {
     }
 
     fn slot(&mut self, name: &str) -> Option<(Slot<'_>, ParamRange)> {
-        use ParamUnit::{Count, Degrees, Millimetres as Mm, Number};
+        use ParamUnit::{Count, Degrees, Millimetres as Mm, Number, SquareMillimetres as SquareMm};
         use Slot::{F32, F64, U32, Usize};
         const PIXELS: f64 = 1e8;
         let r = ParamRange::new;
@@ -412,6 +562,60 @@ impl SegmentParams {
             "fill_passes" => (Usize(&mut self.fill_passes), r(Count, 0.0, 100.0)),
             "second_face_share" => (F64(&mut self.second_face_share), r(Number, 0.0, 1.0)),
             "min_thickness" => (F32(&mut self.min_thickness), r(Mm, 0.0, 1000.0)),
+            // r + g + b of an 8-bit pixel: 0 to 765.
+            "min_brightness" => (F32(&mut self.min_brightness), r(Number, 0.0, 765.0)),
+            "dominant_pixels" => (U32(&mut self.dominant_pixels), r(Count, 0.0, PIXELS)),
+            "dominant_share" => (F32(&mut self.dominant_share), r(Number, 0.0, 1.0)),
+            "wall_span" => (F32(&mut self.wall_span), r(Number, 0.0, 1.0)),
+            "wall_gaps" => (F32(&mut self.wall_gaps), r(Number, 0.0, 1.0)),
+            "hollow_pixels" => (Usize(&mut self.hollow_pixels), r(Count, 0.0, PIXELS)),
+            "hollow_turn" => (F32(&mut self.hollow_turn), r(Degrees, 0.0, 180.0)),
+            "small_hollow" => (F32(&mut self.small_hollow), r(Number, 0.0, 2.0)),
+            "band_pixels" => (Usize(&mut self.band_pixels), r(Count, 0.0, PIXELS)),
+            "band_width" => (Usize(&mut self.band_width), r(Count, 0.0, 1000.0)),
+            "band_hollow" => (F32(&mut self.band_hollow), r(Number, 0.0, 2.0)),
+            "deep_width" => (Usize(&mut self.deep_width), r(Count, 0.0, 200.0)),
+            "min_thread_pixels" => (Usize(&mut self.min_thread_pixels), r(Count, 0.0, PIXELS)),
+            "patch_per_thread" => (Usize(&mut self.patch_per_thread), r(Count, 0.0, 1000.0)),
+            "small_box_turn" => (F32(&mut self.small_box_turn), r(Degrees, 0.0, 180.0)),
+            "hole_reach" => (Usize(&mut self.hole_reach), r(Count, 0.0, 100.0)),
+            "occluder_reach" => (Usize(&mut self.occluder_reach), r(Count, 0.0, 100.0)),
+            "occluder_band" => (Usize(&mut self.occluder_band), r(Count, 0.0, 100.0)),
+            "own_band" => (Usize(&mut self.own_band), r(Count, 0.0, 100.0)),
+            "crease_overlap" => (F64(&mut self.crease_overlap), r(Number, 0.0, 1.0)),
+            "hidden_edge" => (F64(&mut self.hidden_edge), r(Mm, 0.0, 1000.0)),
+            "top_up" => (F64(&mut self.top_up), r(Number, 0.0, 1.0)),
+            "colour_side_share" => (F32(&mut self.colour_side_share), r(Number, 0.0, 1.0)),
+            "colour_parts_share" => (F32(&mut self.colour_parts_share), r(Number, 0.0, 1.0)),
+            "fit_stray_share" => (F64(&mut self.fit_stray_share), r(Number, 0.0, 0.25)),
+            // From a 16 x 16 frame to the largest image a scene may hold.
+            "working_pixels" => (F64(&mut self.working_pixels), r(Count, 256.0, PIXELS)),
+            "flush.cell" => (F64(&mut self.flush.cell), r(Mm, 0.5, 100.0)),
+            "flush.min_face_pixels" => (
+                Usize(&mut self.flush.min_face_pixels),
+                r(Count, 0.0, PIXELS),
+            ),
+            "flush.min_patch_pixels" => (
+                Usize(&mut self.flush.min_patch_pixels),
+                r(Count, 0.0, PIXELS),
+            ),
+            "flush.min_part_side" => (F64(&mut self.flush.min_part_side), r(Mm, 0.0, 1000.0)),
+            "flush.min_notch_area" => (F64(&mut self.flush.min_notch_area), r(SquareMm, 0.0, 1e6)),
+            "flush.max_face_rms" => (F64(&mut self.flush.max_face_rms), r(Mm, 0.0, 100.0)),
+            "flush.max_step_part_rms" => {
+                (F64(&mut self.flush.max_step_part_rms), r(Mm, 0.0, 100.0))
+            }
+            "flush.max_step_face_rms" => {
+                (F64(&mut self.flush.max_step_face_rms), r(Mm, 0.0, 100.0))
+            }
+            "flush.min_step_gain" => (F64(&mut self.flush.min_step_gain), r(Number, 0.0, 1.0)),
+            "flush.step_strip" => (Usize(&mut self.flush.step_strip), r(Count, 1.0, 100.0)),
+            // Compared four times over: past 22.5 degrees every side aligns with every other.
+            "flush.outline_aligned" => {
+                (F64(&mut self.flush.outline_aligned), r(Degrees, 0.0, 22.5))
+            }
+            "flush.outline_gain" => (F64(&mut self.flush.outline_gain), r(Number, 0.0, 100.0)),
+            "flush.max_cuts" => (Usize(&mut self.flush.max_cuts), r(Count, 0.0, 8.0)),
             _ => return None,
         })
     }
@@ -438,6 +642,7 @@ impl SegmentParams {
         }
         let si = match range.unit {
             ParamUnit::Millimetres => v / 1000.0,
+            ParamUnit::SquareMillimetres => v / 1e6,
             ParamUnit::Degrees => v.to_radians(),
             ParamUnit::Number | ParamUnit::Count => v,
         };
@@ -482,6 +687,9 @@ pub(super) struct Organized {
     /// Whether neighbouring pixels and regions are compared by colour (`colour_jump` above 0);
     /// `chroma` may be there for dominant colours alone.
     pixel_colour: bool,
+    /// `SegmentParams::dominant_pixels` and `dominant_share`.
+    dominant_pixels: u32,
+    dominant_share: f32,
     /// The part of a patch of several goods each pixel is on (see [`goods_parts`]), when
     /// region growing runs again to keep such patches' parts apart.
     parts: Option<Vec<u32>>,
@@ -533,8 +741,8 @@ impl Organized {
 
     /// The dominant chromaticity of each of `count` labels: the colour most of its pixels
     /// show, from the fullest cell of a coarse histogram and the cells around it. None where
-    /// colour is off, where fewer than `DOMINANT_PIXELS` pixels are bright enough, or where no
-    /// colour holds `DOMINANT_SHARE` of them (a patch mostly print, or the band along the seam
+    /// colour is off, where fewer than `dominant_pixels` pixels are bright enough, or where no
+    /// colour holds `dominant_share` of them (a patch mostly print, or the band along the seam
     /// of two boxes, half one colour and half the other).
     pub(super) fn dominant_colours(&self, labels: &[u32], count: usize) -> Vec<Option<[f32; 2]>> {
         let Some(chroma) = &self.chroma else {
@@ -571,7 +779,8 @@ impl Organized {
                         .binary_search_by_key(&key(l as u64, r, g), |c| c.0)
                         .map_or(0, |at| cells[at].1)
                 });
-                (bright[l] >= DOMINANT_PIXELS && n as f32 >= DOMINANT_SHARE * bright[l] as f32)
+                (bright[l] >= self.dominant_pixels
+                    && n as f32 >= self.dominant_share * bright[l] as f32)
                     .then_some(colour)
             })
             .collect()
@@ -634,14 +843,6 @@ pub(super) fn colour_around(r: u64, g: u64, count: impl Fn(u64, u64) -> u32) -> 
 /// The side of a cell of the chromaticity histogram that finds a patch's dominant colour.
 pub(super) const DOMINANT_CELL: f32 = 0.01;
 
-/// The fewest bright pixels a patch must have for a dominant colour.
-const DOMINANT_PIXELS: u32 = 100;
-
-/// The share of a patch's bright pixels its dominant colour must hold. A plain face shows its
-/// colour over 97 % and more; on printed packaging a band, a logo and text can be most of
-/// what shows of a face partly hidden, and a colour held by only 60 % split such boxes.
-const DOMINANT_SHARE: f32 = 0.8;
-
 /// Default of `SegmentParams::colour_join`.
 const COLOUR_JOIN: f32 = 0.04;
 
@@ -665,22 +866,19 @@ pub(super) fn distinct_colours(
     }
 }
 
-/// Chromaticity of every pixel; NaN where r + g + b is under this, noise swamping the shares.
-const MIN_BRIGHTNESS: f32 = 60.0;
-
 /// Default of `SegmentParams::colour_jump`.
 /// Off: printed packaging has colour edges inside its faces, and a face split by colour never
 /// joins again (its pieces are parallel). Cells whose goods are plain-coloured turn it on
 /// (0.04 measured best on plain generated goods).
 const COLOUR_JUMP: f32 = 0.0;
 
-fn chromaticity(colour: &RgbImage) -> Vec<[f32; 2]> {
+fn chromaticity(colour: &RgbImage, min_brightness: f32) -> Vec<[f32; 2]> {
     colour
         .pixels()
         .map(|p| {
             let [r, g, b] = p.0.map(f32::from);
             let sum = r + g + b;
-            if sum < MIN_BRIGHTNESS {
+            if sum < min_brightness {
                 [f32::NAN; 2]
             } else {
                 [r / sum, g / sum]
@@ -788,7 +986,9 @@ fn organize(
                 (params.colour_jump > 0.0 || params.colour_join > 0.0)
                     && c.dimensions() == depth.dimensions()
             })
-            .map(chromaticity),
+            .map(|c| chromaticity(c, params.min_brightness)),
+        dominant_pixels: params.dominant_pixels,
+        dominant_share: params.dominant_share,
         pixel_colour: params.colour_jump > 0.0,
         parts: None,
         unproject,
@@ -818,13 +1018,6 @@ pub fn segment(
     segment_with_walls(depth, colour, camera, shelf, Walls::Given, None, params)
 }
 
-/// A wall's surface spans at least this share of the compartment along each of its own axes.
-const WALL_SPAN: f32 = 0.5;
-
-/// Most of a wall's image region that may show no return, or something behind the wall: a real
-/// wall is seen wherever nothing stands in front of it.
-const WALL_GAPS: f32 = 0.25;
-
 /// Whether the frame shows `plane` as a wall of the compartment `shelf`: its surface spans the
 /// compartment, and within the image region it covers every pixel is on it or in front of it.
 fn seen_as_wall(plane: &Plane, frame: &Organized, shelf: &Shelf, params: &SegmentParams) -> bool {
@@ -851,7 +1044,7 @@ fn seen_as_wall(plane: &Plane, frame: &Organized, shelf: &Shelf, params: &Segmen
             continue;
         }
         let (lo, hi) = spread(on.iter().map(|&i| frame.points[i][k]).collect());
-        if hi - lo < WALL_SPAN * span {
+        if hi - lo < params.wall_span * span {
             return false;
         }
     }
@@ -867,7 +1060,7 @@ fn seen_as_wall(plane: &Plane, frame: &Organized, shelf: &Shelf, params: &Segmen
             gaps += usize::from(!frame.valid(i) || behind);
         }
     }
-    (gaps as f32) <= WALL_GAPS * area as f32
+    (gaps as f32) <= params.wall_gaps * area as f32
 }
 
 /// Segments a depth frame seen by `camera` into objects in `shelf`, its walls trusted as
@@ -1148,9 +1341,9 @@ fn region_growing(
     // have normals too noisy to judge.
     let meets_in_hollow = |a: &SurfaceSums, b: &SurfaceSums| match (a.plane(), b.plane()) {
         (Some((ca, na)), Some((cb, nb))) => {
-            a.with_normal.min(b.with_normal) >= HOLLOW_SURFACE_PIXELS
-                && na.dot(&nb) < HOLLOW_TURN_COS
-                && convexity(&ca, &na, &cb, &nb, params.parallel) < -SMALL_HOLLOW
+            a.with_normal.min(b.with_normal) >= params.hollow_pixels
+                && na.dot(&nb) < params.hollow_turn.cos()
+                && convexity(&ca, &na, &cb, &nb, params.parallel) < -params.small_hollow
         }
         _ => false,
     };
@@ -1187,15 +1380,7 @@ fn region_growing(
     let patch: Vec<u32> = (0..count as u32).map(|r| uf.find(r)).collect();
     // A thread's pixels take the root region of the patch they go to, so the patches stand as
     // they are and only their borders change.
-    let moved = give_threads_away(
-        &mut region,
-        &patch,
-        &size,
-        w,
-        h,
-        params.sliver_width,
-        params.min_patch,
-    );
+    let moved = give_threads_away(&mut region, &patch, &size, w, h, params);
     recount_borders(&mut borders, &moved, &region, frame, params);
     let mut stats = vec![(Vector3::<f32>::zeros(), Vector3::<f32>::zeros(), 0usize); count];
     for i in 0..n {
@@ -1210,7 +1395,7 @@ fn region_growing(
         .iter()
         .map(|&r| if r == NONE { NONE } else { patch[r as usize] })
         .collect();
-    let deep = deep_pixels(&patch_image, count, w, h);
+    let deep = deep_pixels(&patch_image, count, w, h, params.deep_width);
     let dominant = frame.dominant_colours(&patch_image, count);
     let mut patch_borders: BTreeMap<(u32, u32), BorderLine> = BTreeMap::new();
     for (&(a, b), line) in &borders {
@@ -1301,18 +1486,6 @@ fn region_growing(
     (objects, patch_image, dominant)
 }
 
-/// The fewest pixels with a normal that a small region and the neighbour it would join must
-/// each have before a hollow between them keeps them apart (see [`region_growing`]).
-const HOLLOW_SURFACE_PIXELS: usize = 50;
-
-/// The cosine of the least turn between a small region's normal and its neighbour's that
-/// makes a hollow between them two surfaces (45 degrees).
-const HOLLOW_TURN_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
-
-/// How concave (convexity score, negated) the edge between a small region and a neighbour
-/// must be to keep them apart.
-const SMALL_HOLLOW: f32 = 0.1;
-
 /// Region growing's patches, indexed by region: the patch (root region) each region is in,
 /// and for each patch's root its pixels and its pixels deep inside it.
 struct Patches<'a> {
@@ -1321,25 +1494,14 @@ struct Patches<'a> {
     deep: &'a [usize],
 }
 
-/// The most pixels a band has: see [`join_bands`].
-const BAND_PIXELS: usize = 1000;
-
-/// How wide a band is at most, in pixels: the pixels it has per pixel of the border along
-/// which it joins an object.
-const BAND_WIDTH: usize = 8;
-
-/// How concave (convexity score, negated) the edge between a band and the object it joins may
-/// be at most.
-const BAND_HOLLOW: f32 = 0.1;
-
-/// Bands join the object they border most. A band is an object smaller than [`BAND_PIXELS`]
+/// Bands join the object they border most. A band is an object smaller than `band_pixels`
 /// with no pixel deep inside any of its faces: a top seen at a grazing angle, or the edge of a
 /// face where smoothing mixed its normals with the next face's. Its normal and centroid are too
 /// unsure for the convex-edge test, which then leaves it apart: a box's front strip below its
 /// top, a top strip under a box resting on it. It joins along its length, across a border of
-/// at least one pixel per [`BAND_WIDTH`] of its pixels, an object that has pixels deep inside
+/// at least one pixel per `band_width` of its pixels, an object that has pixels deep inside
 /// its faces, and only when their faces could be one box's, their edge is no hollow (see
-/// [`BAND_HOLLOW`]) and, with colour, they show one colour. A sliver of a box behind, seen
+/// `band_hollow`) and, with colour, they show one colour. A sliver of a box behind, seen
 /// past another, has no such border: depth jumps between it and what hides the rest.
 fn join_bands(
     uf: &mut UnionFind,
@@ -1373,7 +1535,7 @@ fn join_bands(
     }
     let mut bands: Vec<u32> = pixels
         .iter()
-        .filter(|&(object, &n)| n < BAND_PIXELS && deep_pixels[object] == 0)
+        .filter(|&(object, &n)| n < params.band_pixels && deep_pixels[object] == 0)
         .map(|(&object, _)| object)
         .collect();
     bands.sort_unstable();
@@ -1386,7 +1548,7 @@ fn join_bands(
             .iter()
             .filter(|&(other, &len)| {
                 len >= params.min_border
-                    && len * BAND_WIDTH >= pixels[&band]
+                    && len * params.band_width >= pixels[&band]
                     && deep_pixels.get(other).is_some_and(|&d| d > 0)
             })
             .max_by_key(|&(&other, &len)| (len, std::cmp::Reverse(other)));
@@ -1400,7 +1562,7 @@ fn join_bands(
         let bends_with = band_faces.iter().all(|b| {
             other_faces.iter().filter(|f| f.deep > 0).any(|f| {
                 convexity(&b.centre, &b.normal, &f.centre, &f.normal, params.parallel)
-                    >= -BAND_HOLLOW
+                    >= -params.band_hollow
             })
         });
         if bends_with
@@ -1416,9 +1578,9 @@ fn join_bands(
 /// rounded edge gives a band of its own whose normal lies between theirs; the band joins the
 /// front across a convex edge, and the top, which borders only the band, meets it at an edge
 /// too flat for the convex-edge test and stays apart. A band here is a patch smaller than
-/// [`BAND_PIXELS`] with no pixel deep inside it, already in an object with other faces. It
+/// `band_pixels` with no pixel deep inside it, already in an object with other faces. It
 /// brings in a neighbouring patch that has deep pixels when it bends with that patch (an edge
-/// no hollow, see [`BAND_HOLLOW`]), a deep face of its object meets the patch across a convex
+/// no hollow, see `band_hollow`), a deep face of its object meets the patch across a convex
 /// edge along the band's border with it, the two objects' faces could be one box's and, with
 /// colour, the band and the patch show one colour.
 fn join_across_bands(
@@ -1437,7 +1599,7 @@ fn join_across_bands(
             continue;
         }
         for (band, other) in [(a, b), (b, a)] {
-            let is_band = deep[band as usize] == 0 && size[band as usize] < BAND_PIXELS;
+            let is_band = deep[band as usize] == 0 && size[band as usize] < params.band_pixels;
             if !is_band || deep[other as usize] == 0 || !big_enough(band) || !big_enough(other) {
                 continue;
             }
@@ -1451,7 +1613,7 @@ fn join_across_bands(
                 &other_face.centre,
                 &other_face.normal,
                 params.parallel,
-            ) >= -BAND_HOLLOW;
+            ) >= -params.band_hollow;
             if x == y || !bends_with || !alike(band, other) {
                 continue;
             }
@@ -1590,7 +1752,7 @@ fn join_cut_parts(
         .iter()
         .map(|&k| if k == usize::MAX { NONE } else { k as u32 })
         .collect();
-    let deep = deep_pixels(&piece_image, pieces.len(), w, h);
+    let deep = deep_pixels(&piece_image, pieces.len(), w, h, params.deep_width);
     let dominant = frame.dominant_colours(&piece_image, pieces.len());
     let face_of = |k: usize| -> Option<Face> {
         let surface = &pieces[k].surface;
@@ -1673,14 +1835,11 @@ struct Face {
     colour: Option<[f32; 2]>,
 }
 
-/// The width, in pixels, of the square a pixel must be the middle of to lie deep in its patch.
-const DEEP_WIDTH: usize = 12;
-
-/// Pixels that lie `DEEP_WIDTH / 2` pixels inside their label across and down, per label
+/// Pixels that lie `width / 2` pixels inside their label across and down, per label
 /// (labels are dense, below `count`). A patch's normal is sure where it has many: a thin band
 /// along a box's edge, where smoothing mixed two faces' depths, has none.
-fn deep_pixels(labels: &[u32], count: usize, w: usize, h: usize) -> Vec<usize> {
-    let core = core_pixels(labels, w, h, DEEP_WIDTH);
+fn deep_pixels(labels: &[u32], count: usize, w: usize, h: usize, width: usize) -> Vec<usize> {
+    let core = core_pixels(labels, w, h, width);
     let mut deep = vec![0; count];
     for (&l, _) in labels.iter().zip(&core).filter(|&(&l, &c)| c && l != NONE) {
         deep[l as usize] += 1;
@@ -1916,14 +2075,6 @@ fn core_pixels(labels: &[u32], w: usize, h: usize, width: usize) -> Vec<bool> {
     core
 }
 
-/// A thread is a piece of a patch at least this many pixels in all; smaller pieces are the
-/// ragged rim every patch has.
-const MIN_THREAD_PIXELS: usize = 40;
-/// A patch is at least this many times the size of a thread of it. A patch that is mostly
-/// thin is the band of in-between normals along one box's edge: its pieces lie between that
-/// box's faces anyway, and moving them changes only which faces border which.
-const PATCH_PER_THREAD: usize = 5;
-
 /// Gives each thread of a patch to the patch beside it: a connected piece nowhere `width`
 /// pixels wide that runs between two other patches, bordering them more than it borders its
 /// own patch's body or empty space. Region growing follows the band of in-between normals along
@@ -1937,9 +2088,9 @@ fn give_threads_away(
     size: &[usize],
     w: usize,
     h: usize,
-    width: usize,
-    min_patch: usize,
+    params: &SegmentParams,
 ) -> Vec<(usize, u32)> {
+    let (width, min_patch) = (params.sliver_width, params.min_patch);
     let mut moved = Vec::new();
     if width <= 1 {
         return moved;
@@ -1987,7 +2138,9 @@ fn give_threads_away(
                 }
             }
         }
-        if queue.len() < MIN_THREAD_PIXELS || queue.len() * PATCH_PER_THREAD > size[old as usize] {
+        if queue.len() < params.min_thread_pixels
+            || queue.len() * params.patch_per_thread > size[old as usize]
+        {
             continue;
         }
         // Border pairs with the patch's body, with empty space, and with each patch large
@@ -2104,20 +2257,12 @@ fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usize) {
     }
 }
 
-/// How near square two faces of one small box must be: the cosine between their normals at
-/// most (60 degrees apart and more). Small faces' normals are noisy.
-const SMALL_BOX_SQUARE: f32 = 0.5;
-
-/// How many pixels without a return two faces of a small box may lie apart along a row or
-/// column and still touch.
-const HOLE_REACH: usize = 3;
-
 /// Joins objects too small to keep (fewer than `min_object` pixels) that are the faces of one
 /// small box. Region growing joins faces across a border of continuous pixels, and a small box
 /// turned so that one face is seen at a grazing angle has none: the depth along its edge jumps
 /// as it does where one surface hides another. Its faces then each fall short of `min_object`
 /// and the box is lost. Two such objects are one box's faces when they touch (across at most
-/// [`HOLE_REACH`] pixels without a return) along at least `min_border` pixel pairs whose points
+/// `hole_reach` pixels without a return) along at least `min_border` pixel pairs whose points
 /// lie within `max_gap` of each other, their normals are near square, they meet convexly, and
 /// neither lies in the plane of a face of an object that is kept (within `occluded_angle` and
 /// `occluded_distance`): that is a piece of the kept object cut off by something in front,
@@ -2165,7 +2310,7 @@ fn join_small_box_faces(
         // a sensor leaves along an edge seen at a grazing angle.
         let (x, y) = (i % w, i / w);
         for (step, room) in [(1, w - 1 - x), (w, h - 1 - y)] {
-            let Some(j) = (1..=HOLE_REACH.min(room))
+            let Some(j) = (1..=params.hole_reach.min(room))
                 .map(|k| i + k * step)
                 .find(|&j| frame.valid(j) || labels[j] != NONE)
             else {
@@ -2192,7 +2337,7 @@ fn join_small_box_faces(
             let (Some(pa), Some(pb)) = (plane(a), plane(b)) else {
                 return false;
             };
-            pa.1.dot(&pb.1) <= SMALL_BOX_SQUARE
+            pa.1.dot(&pb.1) <= params.small_box_turn.cos()
                 && convexity(&pa.0, &pa.1, &pb.0, &pb.1, params.parallel) > 0.0
         })
         .map(|(pair, _)| pair)
@@ -2397,7 +2542,7 @@ fn thicken(b: OrientedBox, eye: &Point3<f64>, shelf: &Shelf, min: f64) -> Orient
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::{NoiseModel, Packaging, render_noisy, render_noisy_packaged};
+    use crate::render::{Packaging, SensorModel, render_noisy, render_sensor};
     use crate::scene::rotation_from_euler_xyz_degrees;
 
     fn scene_of(
@@ -2466,8 +2611,8 @@ mod tests {
                 )
             })
             .collect();
-        let noise = NoiseModel::kinect(noise_seed);
-        let view = render_noisy_packaged(&camera, &shelf, &boxes, Some(&noise), packaging);
+        let noise = SensorModel::kinect(noise_seed);
+        let view = render_sensor(&camera, &shelf, &boxes, Some(&noise), packaging);
         (camera, shelf, view)
     }
 
@@ -2949,7 +3094,7 @@ mod tests {
             )
         };
         let boxes = [block(1, 0.03), block(2, 0.09)];
-        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&SensorModel::kinect(3)));
         let count = |colour: Option<&RgbImage>, colour_jump: f32, colour_split: f32| {
             let params = SegmentParams {
                 colour_jump,
@@ -2998,7 +3143,7 @@ mod tests {
             )
         };
         let boxes = [block(1, 0.105, 0.12), block(2, 0.225, 0.125)];
-        let view = render_noisy(&camera, &shelf, &boxes, Some(&NoiseModel::kinect(3)));
+        let view = render_noisy(&camera, &shelf, &boxes, Some(&SensorModel::kinect(3)));
         let count = |step_depth: f32| {
             let params = SegmentParams {
                 step_depth,
@@ -4150,7 +4295,7 @@ mod tests {
             &camera,
             &shelf,
             &[(1, lower), (2, upper)],
-            Some(&NoiseModel::kinect(3)),
+            Some(&SensorModel::kinect(3)),
         );
         let seg = segment(
             &view.depth,
@@ -4344,7 +4489,7 @@ mod tests {
     ) {
         let shelf = Shelf::default();
         let camera = Camera::default_for(&shelf, 640, 480);
-        let view = render_noisy(&camera, &shelf, boxes, Some(&NoiseModel::kinect(3)));
+        let view = render_noisy(&camera, &shelf, boxes, Some(&SensorModel::kinect(3)));
         let count = |colour: Option<&RgbImage>| {
             let params = SegmentParams {
                 colour_jump: 0.04,

@@ -7,23 +7,25 @@ use nalgebra::{Translation3, Vector3};
 use super::cloud;
 use crate::scene::{Camera, DepthImage, Shelf};
 
-/// Share of the points at each end of an axis taken for stray returns (flying pixels, ringing)
-/// rather than for the extent of what is seen.
-const STRAY_SHARE: f64 = 0.002;
-
 /// Fewest points a frame needs for a compartment to be fitted around them.
 const MIN_POINTS: usize = 16;
 
 /// The compartment spanned by the frame's points in the camera's world frame (z up), and the
 /// camera moved into that compartment's frame (origin at the front-left corner of its floor).
-/// `None` when the frame has too few points to span anything.
-pub fn fit_around(depth: &DepthImage, camera: &Camera) -> Option<(Shelf, Camera)> {
+/// `None` when the frame has too few points to span anything. `stray_share` of the points at
+/// each end of an axis are taken for stray returns (flying pixels, ringing), not for the extent
+/// of what is seen.
+pub fn fit_around(
+    depth: &DepthImage,
+    camera: &Camera,
+    stray_share: f64,
+) -> Option<(Shelf, Camera)> {
     let cloud = cloud::from_depth(depth, camera);
     let n = cloud.points.len();
     if n < MIN_POINTS {
         return None;
     }
-    let cut = ((n as f64 * STRAY_SHARE) as usize).min(n / 4);
+    let cut = ((n as f64 * stray_share) as usize).min(n / 4);
     let mut lo = [0.0f64; 3];
     let mut hi = [0.0f64; 3];
     let mut values: Vec<f32> = Vec::with_capacity(n);
@@ -60,7 +62,7 @@ mod tests {
         let depth = DepthImage::from_fn(64, 48, |x, y| {
             image::Luma([if x == 5 && y < 2 { 3.0 } else { 0.6 }])
         });
-        let (fitted, moved) = fit_around(&depth, &camera).unwrap();
+        let (fitted, moved) = fit_around(&depth, &camera, 0.002).unwrap();
         assert!(fitted.depth < 0.01, "strays set the depth: {fitted:?}");
         assert!(fitted.width > 0.3 && fitted.height > 0.2, "{fitted:?}");
         // Every point now lies inside the compartment, to within the trimmed strays.
@@ -79,6 +81,6 @@ mod tests {
             "{inside} of {}",
             cloud.points.len()
         );
-        assert!(fit_around(&DepthImage::new(64, 48), &camera).is_none());
+        assert!(fit_around(&DepthImage::new(64, 48), &camera, 0.002).is_none());
     }
 }

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use serde_json::json;
 
 use super::boxes::BoxesSpec;
-use crate::render::{NoiseModel, Packaging, render_noisy_packaged};
+use crate::render::{Packaging, SensorModel, render_sensor};
 use crate::scene::format::MAX_IMAGE_SIDE;
 use crate::scene::{Camera, Object, ObjectId, OrientedBox, Scene, mask_boxes};
 use crate::sim::PhysicsTwin;
@@ -17,7 +17,8 @@ pub struct BuildOptions {
     pub settle: bool,
     pub width: u32,
     pub height: u32,
-    pub noise: Option<NoiseModel>,
+    /// The depth camera's profile; `None` renders exact depth.
+    pub sensor: Option<SensorModel>,
     /// How the goods look in the colour image.
     pub packaging: Packaging,
     pub truth: GroundTruthParams,
@@ -44,7 +45,7 @@ impl Default for BuildOptions {
             settle: true,
             width: 640,
             height: 480,
-            noise: None,
+            sensor: None,
             packaging: Packaging::Plain,
             truth: GroundTruthParams::default(),
         }
@@ -89,11 +90,11 @@ pub fn build_scene(spec: &BoxesSpec, opts: &BuildOptions) -> Result<Scene, Build
         }
     }
     let camera = Camera::default_for(&spec.shelf, opts.width, opts.height);
-    let view = render_noisy_packaged(
+    let view = render_sensor(
         &camera,
         &spec.shelf,
         &boxes,
-        opts.noise.as_ref(),
+        opts.sensor.as_ref(),
         opts.packaging,
     );
     let bboxes = mask_boxes(&view.masks);
@@ -119,8 +120,9 @@ pub fn build_scene(spec: &BoxesSpec, opts: &BuildOptions) -> Result<Scene, Build
         .collect();
     let mut metadata = BTreeMap::new();
     metadata.insert("settled".to_string(), json!(opts.settle));
-    if let Some(n) = &opts.noise {
-        metadata.insert("noise_seed".to_string(), json!(n.seed));
+    if let Some(n) = &opts.sensor {
+        metadata.insert("sensor".to_string(), json!(n.sensor.name()));
+        metadata.insert("noise_seed".to_string(), json!(n.seed()));
     }
     Ok(Scene {
         camera,

@@ -1,6 +1,6 @@
 //! Training data for the learned collapse predictor (paper 000 III-A-2): generated scenes in the
-//! paper's proportions (shelved : stacked : random = 1 : 1 : 3), rendered with the sensor noise
-//! model, and for every object of a scene the collapse label of pulling it out in the physics
+//! paper's proportions (shelved : stacked : random = 1 : 1 : 3), rendered through a depth
+//! sensor's profile (Kinect-class by default), and for every object of a scene the collapse label of pulling it out in the physics
 //! twin.
 //!
 //! The whole dataset is a function of its options: scene k always gets the same seed, the same
@@ -22,7 +22,7 @@ use crate::collapse::learned::input::{Crop, depth_input, resample_nearest};
 use crate::collapse::mask_of_objects;
 use crate::collapse::physics::PhysicsPredictor;
 use crate::io::write_atomic;
-use crate::render::NoiseModel;
+use crate::render::Sensor;
 use crate::scene::{ObjectId, Scene};
 use crate::sim::{ids, removals};
 
@@ -123,6 +123,8 @@ pub struct DatasetOptions {
     /// Size of the rendered frame the samples are resampled from.
     pub width: u32,
     pub height: u32,
+    /// The depth camera the scenes are rendered through.
+    pub sensor: Sensor,
 }
 
 impl Default for DatasetOptions {
@@ -133,6 +135,7 @@ impl Default for DatasetOptions {
             size: 256,
             width: 640,
             height: 480,
+            sensor: Sensor::Kinect,
         }
     }
 }
@@ -179,6 +182,10 @@ pub struct Manifest {
     pub size: u32,
     pub shards: usize,
     pub frame: [u32; 2],
+    /// The sensor profile the depth was rendered through; datasets written before profiles
+    /// existed were all Kinect-class.
+    #[serde(default = "kinect_name")]
+    pub sensor: String,
     pub objects: [usize; 2],
     pub arrangements: BTreeMap<String, u32>,
     pub split_percent: BTreeMap<String, u64>,
@@ -267,6 +274,10 @@ pub fn plan(opts: &DatasetOptions) -> Vec<ScenePlan> {
     scenes
 }
 
+fn kinect_name() -> String {
+    Sensor::Kinect.name().into()
+}
+
 pub fn manifest(opts: &DatasetOptions, shards: usize) -> Manifest {
     Manifest {
         format: FORMAT.into(),
@@ -275,6 +286,7 @@ pub fn manifest(opts: &DatasetOptions, shards: usize) -> Manifest {
         size: opts.size,
         shards,
         frame: [opts.width, opts.height],
+        sensor: opts.sensor.name().into(),
         objects: [OBJECTS.0, OBJECTS.1],
         arrangements: [("shelved", 1), ("stacked", 1), ("random", 3)]
             .into_iter()
@@ -377,7 +389,7 @@ pub fn generate_scene(
             build: BuildOptions {
                 width: opts.width,
                 height: opts.height,
-                noise: Some(NoiseModel::kinect(seed)),
+                sensor: opts.sensor.model(seed),
                 ..BuildOptions::default()
             },
         });
@@ -576,6 +588,7 @@ mod tests {
             size: 32,
             width: 160,
             height: 120,
+            sensor: Sensor::Kinect,
         };
         let whole = tempfile::tempdir().unwrap();
         let split = tempfile::tempdir().unwrap();

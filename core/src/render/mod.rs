@@ -1,5 +1,6 @@
 //! What the camera sees of a set of boxes in a shelf: depth, instance masks and a shaded colour
-//! image, by rasterising box faces into a z-buffer. Optionally with a depth-sensor noise model.
+//! image, by rasterising box faces into a z-buffer. Optionally through a depth sensor's profile
+//! (`sensor`).
 //!
 //! Rasterising beats ray casting here by a wide margin: a scene is a few dozen triangles against
 //! 300k pixels, so each pixel touches only the few triangles whose screen box covers it.
@@ -11,6 +12,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use std::collections::BTreeMap;
+
+pub mod sensor;
+
+pub use sensor::{Artefacts, Sensor, SensorModel};
 
 use crate::scene::{
     Camera, DepthImage, LabelImage, Object, ObjectId, OrientedBox, PixelBox, RgbImage, Scene,
@@ -260,29 +265,45 @@ pub fn render_packaged(
     target.finish()
 }
 
-/// Renders and then applies a noise model to the depth and colour images.
+/// Renders and then passes the images through a sensor's profile.
 pub fn render_noisy(
     camera: &Camera,
     shelf: &Shelf,
     boxes: &[(ObjectId, OrientedBox)],
-    noise: Option<&NoiseModel>,
+    sensor: Option<&SensorModel>,
 ) -> Rendering {
-    render_noisy_packaged(camera, shelf, boxes, noise, Packaging::Plain)
+    render_sensor(camera, shelf, boxes, sensor, Packaging::Plain)
 }
 
-/// [`render_noisy`] with the goods' faces coloured as `packaging` says.
-pub fn render_noisy_packaged(
+/// [`render_noisy`] with the goods' faces coloured as `packaging` says. Masks stay the clean
+/// rendering's: they are the truth the sensor's depth is scored against.
+pub fn render_sensor(
     camera: &Camera,
     shelf: &Shelf,
     boxes: &[(ObjectId, OrientedBox)],
-    noise: Option<&NoiseModel>,
+    sensor: Option<&SensorModel>,
     packaging: Packaging,
 ) -> Rendering {
     let mut r = render_packaged(camera, shelf, boxes, packaging);
-    if let Some(n) = noise {
-        n.apply(&mut r.depth);
-        n.apply_colour(&mut r.rgb);
+    let Some(model) = sensor else {
+        return r;
+    };
+    if let Some(a) = &model.artefacts {
+        let second = render_packaged(&a.second_view(camera), shelf, boxes, packaging).depth;
+        a.apply(
+            camera,
+            &mut r.depth,
+            &second,
+            &r.masks,
+            &r.rgb,
+            model.seed(),
+        );
     }
+    model.noise.apply(&mut r.depth);
+    if let Some(a) = &model.artefacts {
+        a.quantise(camera, &mut r.depth);
+    }
+    model.noise.apply_colour(&mut r.rgb);
     r
 }
 
@@ -760,7 +781,7 @@ mod tests {
         let cam = Camera::default_for(&shelf, 160, 120);
         let b = cube_at(0.165, 0.1, 0.165, 0.1);
         let clean = render(&cam, &shelf, &[(1, b)]);
-        let model = NoiseModel::kinect(3);
+        let model = SensorModel::kinect(3);
         let a = render_noisy(&cam, &shelf, &[(1, b)], Some(&model));
         let again = render_noisy(&cam, &shelf, &[(1, b)], Some(&model));
         assert_eq!(a.depth, again.depth);
