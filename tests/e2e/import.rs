@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::{cairn_err, cairn_ok, inspect, root};
+use crate::{cairn, cairn_err, cairn_ok, failed, inspect, root, succeeded};
 
 fn copy_depth(scene: &str, to: &Path) -> String {
     let from = root().join("scenes").join(scene);
@@ -338,4 +338,60 @@ fn box_fronts_at_the_far_end_of_a_cut_off_range_are_not_a_shelf_wall() {
     );
     // Five boxes: two lying, two leaning, one dark-printed standing behind.
     assert_eq!(doc["objects"].as_array().unwrap().len(), 5, "{doc}");
+}
+
+#[test]
+fn a_lens_named_in_the_intrinsics_is_taken_out_and_one_cairn_does_not_know_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let depth = copy_depth("leaning-row", tmp.path());
+    let scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("scenes/leaning-row/scene.json")).unwrap(),
+    )
+    .unwrap();
+    let mut camera = scene["camera"].clone();
+    camera["shelf"] = scene["shelf"].clone();
+    let intrinsics = tmp.path().join("camera.json");
+    let out = tmp.path().join("imported");
+    let mut import = |distortion: serde_json::Value| {
+        camera["distortion"] = distortion;
+        std::fs::write(&intrinsics, camera.to_string()).unwrap();
+        cairn(&[
+            "import",
+            &depth,
+            "--intrinsics",
+            intrinsics.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    // A slight barrel lens: the books are still four, and the scene says it was corrected.
+    succeeded(import(serde_json::json!({
+        "model": "plumb_bob", "coefficients": [-0.02, 0.0, 0.0, 0.0, 0.0]
+    })));
+    let found: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("scene.json")).unwrap()).unwrap();
+    assert_eq!(found["objects"].as_array().unwrap().len(), 4, "{found}");
+    assert_eq!(found["metadata"]["undistorted"], "plumb_bob", "{found}");
+    let err = failed(import(serde_json::json!({
+        "model": "kannala_brandt", "coefficients": [0.1, 0.0, 0.0, 0.0]
+    })));
+    assert!(
+        err.contains("camera.json") && err.contains("distortion") && err.contains("kannala_brandt"),
+        "{err}"
+    );
+}
+
+#[test]
+fn generated_scores_name_the_sensor_they_were_rendered_through() {
+    let doc: serde_json::Value = serde_json::from_str(&cairn_ok(&[
+        "eval-segmentation",
+        "--scenes",
+        "2",
+        "--sensor",
+        "structured-light",
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(doc["sensor"], "structured-light", "{doc}");
+    assert!(doc["mean_iou"].as_f64().unwrap() > 0.5, "{doc}");
 }

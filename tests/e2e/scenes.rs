@@ -269,3 +269,62 @@ fn a_reader_that_stops_reading_ends_cairn_quietly() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(!out.status.success());
 }
+
+#[test]
+fn a_sensor_profile_changes_the_depth_a_scene_is_rendered_with_and_nothing_else() {
+    let tmp = tempfile::tempdir().unwrap();
+    let render = |sensor: &str| {
+        let out = tmp.path().join(sensor);
+        cairn_ok(&[
+            "generate",
+            "--arrangement",
+            "stacked",
+            "--objects",
+            "4",
+            "--seed",
+            "5",
+            "--sensor",
+            sensor,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        out
+    };
+    let holes = |dir: &Path| {
+        let depth = image::open(dir.join("depth.png")).unwrap().into_luma16();
+        depth.pixels().filter(|p| p.0[0] == 0).count()
+    };
+    let (ideal, kinect, stereo) = (render("ideal"), render("kinect"), render("active-stereo"));
+    // The truth is the scene's, whatever the camera: same masks, same support.
+    for dir in [&kinect, &stereo] {
+        assert_eq!(
+            std::fs::read(dir.join("masks.png")).unwrap(),
+            std::fs::read(ideal.join("masks.png")).unwrap()
+        );
+        assert_eq!(inspect(dir)["support"], inspect(&ideal)["support"]);
+    }
+    // Shadows, glossy wrap and the metal shelf leave holes the i.i.d. model does not.
+    assert!(
+        holes(&stereo) > holes(&kinect) + 1000,
+        "active stereo {} holes, kinect {}",
+        holes(&stereo),
+        holes(&kinect)
+    );
+    let scene: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stereo.join("scene.json")).unwrap()).unwrap();
+    assert_eq!(scene["metadata"]["sensor"], "active-stereo", "{scene}");
+    let msg = cairn_err(&[
+        "generate",
+        "--arrangement",
+        "stacked",
+        "--objects",
+        "4",
+        "--seed",
+        "5",
+        "--sensor",
+        "lidar",
+        "--out",
+        tmp.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(msg.contains("unknown sensor 'lidar'"), "{msg}");
+}

@@ -4,6 +4,11 @@
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Point3;
 
+use super::cloud;
+use super::obb::decompose;
+use super::organize::{NONE, Organized};
+use super::params::SegmentParams;
+
 /// Clusters of point indices, largest first; clusters with fewer than `min_points` points are
 /// dropped. Deterministic: seeds are taken in index order, members listed in index order.
 pub fn euclidean_clusters(
@@ -46,6 +51,39 @@ pub fn euclidean_clusters(
     }
     clusters.sort_by_key(|c| std::cmp::Reverse(c.len()));
     clusters
+}
+
+/// Euclidean clustering of the foreground's voxels, each cluster split by bounding-box
+/// decomposition; labels painted back onto the pixels through their voxels.
+pub(super) fn euclidean(
+    frame: &Organized,
+    foreground: &[bool],
+    params: &SegmentParams,
+) -> Vec<u32> {
+    let pixels: Vec<usize> = (0..foreground.len()).filter(|&i| foreground[i]).collect();
+    let points: Vec<Point3<f32>> = pixels.iter().map(|&i| frame.points[i]).collect();
+    let voxels = cloud::voxel_down_sample(&points, params.voxel);
+    let clusters = euclidean_clusters(
+        &voxels.centroids,
+        params.cluster_tolerance,
+        params.min_cluster_voxels,
+    );
+    let mut voxel_label = vec![NONE; voxels.centroids.len()];
+    let mut next = 0u32;
+    for cluster in clusters {
+        let members: Vec<Point3<f32>> = cluster.iter().map(|&v| voxels.centroids[v]).collect();
+        for part in decompose(&members, &params.decomposition) {
+            for k in part {
+                voxel_label[cluster[k]] = next;
+            }
+            next += 1;
+        }
+    }
+    let mut labels = vec![NONE; foreground.len()];
+    for (k, &i) in pixels.iter().enumerate() {
+        labels[i] = voxel_label[voxels.of_point[k] as usize];
+    }
+    labels
 }
 
 #[cfg(test)]

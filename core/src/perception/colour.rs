@@ -11,10 +11,10 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Point2, Vector3};
 
-use super::segment::{
-    DOMINANT_CELL, NONE, Organized, SegmentParams, colour_around, counted, distinct_colours,
-    four_neighbours,
+use super::organize::{
+    DOMINANT_CELL, NONE, Organized, colour_around, counted, distinct_colours, four_neighbours,
 };
+use super::params::SegmentParams;
 use crate::scene::{ON_EDGE, axes_square_to, convex_hull, in_convex};
 
 /// The most colours, and so goods, one patch is cut into.

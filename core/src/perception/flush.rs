@@ -16,65 +16,11 @@ use std::collections::{BTreeMap, HashMap};
 
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 
+use super::organize::{NONE, Organized, four_neighbours};
+pub use super::params::FlushParams;
+use super::params::SegmentParams;
 use super::plane::least_squares;
-use super::segment::{NONE, Organized, SegmentParams, four_neighbours};
 use crate::scene::{ON_EDGE, convex_hull, in_convex};
-
-/// The rules flush faces are judged by (`SegmentParams::flush`, `flush.*` on the command line).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FlushParams {
-    /// Side of the grid cells a face is judged on, metres: a few pixels at shelf distance.
-    pub cell: f64,
-    /// The fewest pixels a face needs to be judged.
-    pub min_face_pixels: usize,
-    /// Smaller patches are edge bands and noise, too few points for a plane; they stay with
-    /// whatever part they border.
-    pub min_patch_pixels: usize,
-    /// Each part of a cut face is at least this long and wide, metres.
-    pub min_part_side: f64,
-    /// The open area a cut must explain, square metres. Goods in front often hide part of a
-    /// notch, so the open part of a true one can be small; much less lets wrong cuts through.
-    pub min_notch_area: f64,
-    /// Faces further from flat than this (RMS, metres) are not judged for notches.
-    pub max_face_rms: f64,
-    /// Each part of a step cut is flatter than this (RMS, metres).
-    pub max_step_part_rms: f64,
-    /// Faces further from flat than this are not judged at all: two fronts a step apart are
-    /// less flat than one, but a face bent further is no pair of planes.
-    pub max_step_face_rms: f64,
-    /// A step cut must take away at least this share of the squared distances from one plane.
-    pub min_step_gain: f64,
-    /// Width in cells of the strips either side of a step cut whose heights must differ.
-    pub step_strip: usize,
-    /// Sides of a face's outline this close to square with each other run along one box's
-    /// axes, radians (see `grid_axis`).
-    pub outline_aligned: f64,
-    /// How much more of a face's outline must run along other axes than along its smallest
-    /// rectangle's for the grid to follow them.
-    pub outline_gain: f64,
-    /// How deep cuts go: a face is cut, and each of its parts may be cut once more.
-    pub max_cuts: usize,
-}
-
-impl Default for FlushParams {
-    fn default() -> Self {
-        Self {
-            cell: 0.004,
-            min_face_pixels: 4000,
-            min_patch_pixels: 100,
-            min_part_side: 0.03,
-            min_notch_area: 4e-4,
-            max_face_rms: 0.004,
-            max_step_part_rms: 0.003,
-            max_step_face_rms: 0.008,
-            min_step_gain: 0.3,
-            step_strip: 3,
-            outline_aligned: 5f64.to_radians(),
-            outline_gain: 1.3,
-            max_cuts: 2,
-        }
-    }
-}
 
 impl FlushParams {
     /// Rows and columns without a run of this many filled cells are no part of a box's

@@ -3,6 +3,7 @@
 //! [`segment`], so everything downstream works on it unchanged.
 
 pub mod bag;
+mod boxes;
 pub mod cloud;
 pub mod cluster;
 mod colour;
@@ -10,9 +11,14 @@ pub mod correct;
 pub mod depth;
 pub mod evaluate;
 mod flush;
+mod grow;
+mod join;
 pub mod lens;
 pub mod obb;
 mod occlusion;
+mod organize;
+pub mod params;
+mod patch;
 pub mod plane;
 pub mod resolution;
 pub mod segment;

@@ -20,10 +20,9 @@ use nalgebra::{Matrix3, Point2, Point3, Vector3};
 
 use crate::scene::convex_hull;
 
+use super::organize::{NONE, Organized, distinct_colours, four_neighbours, same_chroma};
+use super::params::SegmentParams;
 use super::plane::Spread;
-use super::segment::{
-    NONE, Organized, SegmentParams, distinct_colours, four_neighbours, same_chroma,
-};
 
 /// A face's pixels as a plane and an outline.
 #[derive(Debug, Clone)]
