@@ -126,3 +126,74 @@ fn an_import_against_the_flow_is_seen() {
         ["io", "plan", "robot", "scene"]
     );
 }
+
+/// Perception's stages from the bottom up (ARCHITECTURE.md): each file uses only the stages
+/// before it, so the pipeline reads in one direction and no two stages import each other.
+const PERCEPTION_STAGES: &[&str] = &[
+    "lens",
+    "depth",
+    "bag",
+    "resolution",
+    "cloud",
+    "shelf",
+    "plane",
+    "obb",
+    "params",
+    "organize",
+    "cluster",
+    "patch",
+    "colour",
+    "flush",
+    "occlusion",
+    "grow",
+    "join",
+    "boxes",
+    "segment",
+    "evaluate",
+    "correct",
+];
+
+/// The sibling modules a perception file's code (before its tests) names as `super::stage`.
+fn stage_uses(text: &str) -> BTreeSet<String> {
+    let code = text.split("#[cfg(test)]").next().unwrap_or("");
+    code.match_indices("super::")
+        .map(|(at, _)| {
+            code[at + 7..]
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect::<String>()
+        })
+        .filter(|n| !n.is_empty())
+        .collect()
+}
+
+#[test]
+fn every_perception_stage_uses_only_the_stages_before_it() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/perception");
+    let mut against = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let stage = path.file_stem().unwrap().to_string_lossy().into_owned();
+        if stage == "mod" {
+            continue;
+        }
+        let rank = PERCEPTION_STAGES
+            .iter()
+            .position(|s| *s == stage)
+            .unwrap_or_else(|| panic!("perception/{stage}.rs is not in PERCEPTION_STAGES"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        for used in stage_uses(&text) {
+            if let Some(r) = PERCEPTION_STAGES.iter().position(|s| *s == used)
+                && r >= rank
+                && used != stage
+            {
+                against.push(format!("perception/{stage}.rs uses super::{used}"));
+            }
+        }
+    }
+    assert!(
+        against.is_empty(),
+        "stages used against the flow:\n{}",
+        against.join("\n")
+    );
+}
