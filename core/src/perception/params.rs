@@ -216,7 +216,8 @@ pub struct SegmentParams {
     pub hole_reach: usize,
     /// Faces cut in two by something in front: objects this many pixels apart along a row or
     /// column border each other (an occluder borders what it hides across the sensor's shadow
-    /// at its edge)...
+    /// at its edge, which a projector or second imager 50 to 75 mm off makes 5 to 25 working
+    /// pixels wide between goods and what stands 100 to 200 mm behind them)...
     pub occluder_reach: usize,
     /// ...the band (pixels) along a nearer surface's outline where depth mixes near and far,
     /// through which no path between the two pieces runs...
@@ -311,7 +312,7 @@ impl Default for SegmentParams {
             patch_per_thread: 5,
             small_box_turn: 60f32.to_radians(),
             hole_reach: 3,
-            occluder_reach: 3,
+            occluder_reach: 10,
             occluder_band: 2,
             own_band: 3,
             crease_overlap: 0.15,
