@@ -91,6 +91,18 @@ fn an_imported_depth_image_is_a_scene_the_rest_of_cairn_works_on() {
     ]);
 }
 
+/// `leaning-row`'s depth copied into `to`, and its camera with its shelf as an intrinsics JSON.
+fn leaning_row(to: &Path) -> (String, serde_json::Value) {
+    let depth = copy_depth("leaning-row", to);
+    let scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("scenes/leaning-row/scene.json")).unwrap(),
+    )
+    .unwrap();
+    let mut camera = scene["camera"].clone();
+    camera["shelf"] = scene["shelf"].clone();
+    (depth, camera)
+}
+
 #[test]
 fn a_leaning_book_imported_from_depth_keeps_its_thin_side() {
     // In `leaning-row` the fourth book leans on the third, and the camera sees its left side as
@@ -98,13 +110,7 @@ fn a_leaning_book_imported_from_depth_keeps_its_thin_side() {
     // the object they border most, but this one meets the third book's front in a hollow and
     // stays with its own book.
     let tmp = tempfile::tempdir().unwrap();
-    let depth = copy_depth("leaning-row", tmp.path());
-    let scene: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("scenes/leaning-row/scene.json")).unwrap(),
-    )
-    .unwrap();
-    let mut camera = scene["camera"].clone();
-    camera["shelf"] = scene["shelf"].clone();
+    let (depth, camera) = leaning_row(tmp.path());
     let intrinsics = tmp.path().join("camera.json");
     std::fs::write(&intrinsics, camera.to_string()).unwrap();
     let out = tmp.path().join("imported");
@@ -343,13 +349,7 @@ fn box_fronts_at_the_far_end_of_a_cut_off_range_are_not_a_shelf_wall() {
 #[test]
 fn a_lens_named_in_the_intrinsics_is_taken_out_and_one_cairn_does_not_know_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    let depth = copy_depth("leaning-row", tmp.path());
-    let scene: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("scenes/leaning-row/scene.json")).unwrap(),
-    )
-    .unwrap();
-    let mut camera = scene["camera"].clone();
-    camera["shelf"] = scene["shelf"].clone();
+    let (depth, mut camera) = leaning_row(tmp.path());
     let intrinsics = tmp.path().join("camera.json");
     let out = tmp.path().join("imported");
     let mut import = |distortion: serde_json::Value| {
