@@ -180,7 +180,7 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
         far_mm: args.far,
         invert: args.invert,
     };
-    let (mut depth, range_limit) = depth::read_depth_and_range(&args.file, &scale)?;
+    let (depth, range_limit) = depth::read_depth_and_range(&args.file, &scale)?;
     let (camera, shelf, colour_camera) = match &setup {
         Some((s, file)) => {
             if (file.width, file.height) != depth.dimensions() {
@@ -212,35 +212,41 @@ pub fn read_frame(args: &FrameArgs) -> Result<(Frame, Vec<String>)> {
         (Some((_, file)), Some(path)) => file.lens(path)?,
         _ => None,
     };
-    if let Some(lens) = &lens {
-        depth = lens.undistort_depth(&depth, &camera.intrinsics);
-        source.insert("undistorted".into(), json!(lens.name()));
-    }
-    let rgb = match &args.colour {
+    let colour = match &args.colour {
         None => None,
-        Some(path) => {
-            let mut colour = depth::read_colour(path)?;
-            // A colour image of the depth's size is registered to it, through the same lens.
-            if let Some(lens) = &lens
-                && colour_camera.is_none()
-                && colour.dimensions() == depth.dimensions()
-            {
-                colour = lens.undistort_colour(&colour, &camera.intrinsics);
-            }
-            match colour_camera {
-                Some(cc) => Some(depth::register_colour(&depth, &camera, &colour, &cc)),
-                None if colour.dimensions() == depth.dimensions() => Some(colour),
-                None => bail!(
-                    "{}: size: the colour image is {} x {} and the depth {} x {}; give the colour \
-                     camera in the intrinsics JSON to register it",
-                    path.display(),
-                    colour.width(),
-                    colour.height(),
-                    depth.width(),
-                    depth.height()
-                ),
+        Some(path) => Some((path, depth::read_colour(path)?)),
+    };
+    let (depth, colour) = match &lens {
+        None => (depth, colour),
+        Some(lens) => {
+            source.insert("undistorted".into(), json!(lens.name()));
+            let k = &camera.intrinsics;
+            match colour {
+                // A colour image taken by its own camera (`colour` in the intrinsics) is not
+                // seen through the depth camera's lens.
+                Some((path, c)) if colour_camera.is_none() => {
+                    let (depth, c) = lens.undistort_frame(&depth, Some(c), k);
+                    (depth, c.map(|c| (path, c)))
+                }
+                other => (lens.undistort_frame(&depth, None, k).0, other),
             }
         }
+    };
+    let rgb = match colour {
+        None => None,
+        Some((path, colour)) => match colour_camera {
+            Some(cc) => Some(depth::register_colour(&depth, &camera, &colour, &cc)),
+            None if colour.dimensions() == depth.dimensions() => Some(colour),
+            None => bail!(
+                "{}: size: the colour image is {} x {} and the depth {} x {}; give the colour \
+                     camera in the intrinsics JSON to register it",
+                path.display(),
+                colour.width(),
+                colour.height(),
+                depth.width(),
+                depth.height()
+            ),
+        },
     };
     Ok((
         Frame {

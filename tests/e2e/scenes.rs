@@ -273,9 +273,9 @@ fn a_reader_that_stops_reading_ends_cairn_quietly() {
 #[test]
 fn a_sensor_profile_changes_the_depth_a_scene_is_rendered_with_and_nothing_else() {
     let tmp = tempfile::tempdir().unwrap();
-    let render = |sensor: &str| {
+    let generate = |sensor: &str| {
         let out = tmp.path().join(sensor);
-        cairn_ok(&[
+        let run = cairn(&[
             "generate",
             "--arrangement",
             "stacked",
@@ -288,6 +288,11 @@ fn a_sensor_profile_changes_the_depth_a_scene_is_rendered_with_and_nothing_else(
             "--out",
             out.to_str().unwrap(),
         ]);
+        (out, run)
+    };
+    let render = |sensor: &str| {
+        let (out, run) = generate(sensor);
+        succeeded(run);
         out
     };
     let holes = |dir: &Path| {
@@ -313,18 +318,6 @@ fn a_sensor_profile_changes_the_depth_a_scene_is_rendered_with_and_nothing_else(
     let scene: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(stereo.join("scene.json")).unwrap()).unwrap();
     assert_eq!(scene["metadata"]["sensor"], "active-stereo", "{scene}");
-    let msg = cairn_err(&[
-        "generate",
-        "--arrangement",
-        "stacked",
-        "--objects",
-        "4",
-        "--seed",
-        "5",
-        "--sensor",
-        "lidar",
-        "--out",
-        tmp.path().join("x").to_str().unwrap(),
-    ]);
+    let msg = failed(generate("lidar").1);
     assert!(msg.contains("unknown sensor 'lidar'"), "{msg}");
 }

@@ -472,17 +472,7 @@ pub fn read_frame(path: &Path, selection: &BagSelection) -> Result<BagFrame, Imp
         None => None,
     };
     let (depth, colour) = match &undistorted {
-        Some(lens) => {
-            let k = &camera.intrinsics;
-            let colour = colour.map(|c| {
-                if c.dimensions() == depth.dimensions() {
-                    lens.undistort_colour(&c, k)
-                } else {
-                    c
-                }
-            });
-            (lens.undistort_depth(&depth, k), colour)
-        }
+        Some(lens) => lens.undistort_frame(&depth, colour, &camera.intrinsics),
         None => (depth, colour),
     };
     Ok(BagFrame {

@@ -113,49 +113,68 @@ impl Distortion {
         map
     }
 
-    /// The pinhole depth image; a pixel whose source lies outside the distorted image returns
-    /// nothing.
-    pub fn undistort_depth(&self, depth: &DepthImage, k: &Intrinsics) -> DepthImage {
+    /// The pinhole images of a frame: its depth (a pixel whose source lies outside the
+    /// distorted image returns nothing), and a colour image registered to it (one of the
+    /// depth's size, seen through the same lens; black outside), bilinearly; a colour image
+    /// of another size is left as it is. The map is computed once for both.
+    pub fn undistort_frame(
+        &self,
+        depth: &DepthImage,
+        colour: Option<RgbImage>,
+        k: &Intrinsics,
+    ) -> (DepthImage, Option<RgbImage>) {
         let (w, h) = depth.dimensions();
         let map = self.source_map(k, w, h);
-        DepthImage::from_fn(w, h, |u, v| {
-            let (su, sv) = map[(v * w + u) as usize];
-            let (su, sv) = (su.round(), sv.round());
-            if su < 0.0 || sv < 0.0 || su >= f64::from(w) || sv >= f64::from(h) {
-                Luma([0.0])
+        let colour = colour.map(|c| {
+            if c.dimensions() == (w, h) {
+                resample_colour(&c, &map)
             } else {
-                *depth.get_pixel(su as u32, sv as u32)
+                c
             }
-        })
+        });
+        (resample_depth(depth, &map), colour)
     }
+}
 
-    /// The pinhole colour image, bilinear; black outside the distorted image.
-    pub fn undistort_colour(&self, rgb: &RgbImage, k: &Intrinsics) -> RgbImage {
-        let (w, h) = rgb.dimensions();
-        let map = self.source_map(k, w, h);
-        RgbImage::from_fn(w, h, |u, v| {
-            let (su, sv) = map[(v * w + u) as usize];
-            // Inside the image as far as depth's rounding reaches, half a pixel past the last
-            // centre, so both images lose the same border.
-            if su < -0.5 || sv < -0.5 || su >= f64::from(w) - 0.5 || sv >= f64::from(h) - 0.5 {
-                return Rgb([0, 0, 0]);
-            }
-            let (su, sv) = (
-                su.clamp(0.0, f64::from(w - 1)),
-                sv.clamp(0.0, f64::from(h - 1)),
-            );
-            let (x0, y0) = (su.floor() as u32, sv.floor() as u32);
-            let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-            let (fx, fy) = (su - f64::from(x0), sv - f64::from(y0));
-            let px = |x, y| rgb.get_pixel(x, y).0.map(f64::from);
-            let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
-            Rgb(std::array::from_fn(|i| {
-                let top = a[i] + fx * (b[i] - a[i]);
-                let bottom = c[i] + fx * (d[i] - c[i]);
-                (top + fy * (bottom - top)).round().clamp(0.0, 255.0) as u8
-            }))
-        })
-    }
+/// Each pixel takes the depth of its source pixel (`map`, row by row), nearest neighbour.
+fn resample_depth(depth: &DepthImage, map: &[(f64, f64)]) -> DepthImage {
+    let (w, h) = depth.dimensions();
+    DepthImage::from_fn(w, h, |u, v| {
+        let (su, sv) = map[(v * w + u) as usize];
+        let (su, sv) = (su.round(), sv.round());
+        if su < 0.0 || sv < 0.0 || su >= f64::from(w) || sv >= f64::from(h) {
+            Luma([0.0])
+        } else {
+            *depth.get_pixel(su as u32, sv as u32)
+        }
+    })
+}
+
+/// Each pixel takes the colour at its source point (`map`, row by row), bilinearly.
+fn resample_colour(rgb: &RgbImage, map: &[(f64, f64)]) -> RgbImage {
+    let (w, h) = rgb.dimensions();
+    RgbImage::from_fn(w, h, |u, v| {
+        let (su, sv) = map[(v * w + u) as usize];
+        // Inside the image as far as depth's rounding reaches, half a pixel past the last
+        // centre, so both images lose the same border.
+        if su < -0.5 || sv < -0.5 || su >= f64::from(w) - 0.5 || sv >= f64::from(h) - 0.5 {
+            return Rgb([0, 0, 0]);
+        }
+        let (su, sv) = (
+            su.clamp(0.0, f64::from(w - 1)),
+            sv.clamp(0.0, f64::from(h - 1)),
+        );
+        let (x0, y0) = (su.floor() as u32, sv.floor() as u32);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (fx, fy) = (su - f64::from(x0), sv - f64::from(y0));
+        let px = |x, y| rgb.get_pixel(x, y).0.map(f64::from);
+        let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
+        Rgb(std::array::from_fn(|i| {
+            let top = a[i] + fx * (b[i] - a[i]);
+            let bottom = c[i] + fx * (d[i] - c[i]);
+            (top + fy * (bottom - top)).round().clamp(0.0, 255.0) as u8
+        }))
+    })
 }
 
 #[cfg(test)]
@@ -246,7 +265,7 @@ mod tests {
         // Bent before: the edge's column moves between the middle row and the top row.
         let bent = edge_column(&distorted, 120).abs_diff(edge_column(&distorted, 5));
         assert!(bent >= 3, "the lens bends the edge by {bent} pixels");
-        let straight = lens.undistort_depth(&distorted, &k);
+        let (straight, _) = lens.undistort_frame(&distorted, None, &k);
         let columns: Vec<u32> = [5, 60, 120, 180, 235]
             .iter()
             .map(|&v| edge_column(&straight, v))
@@ -267,7 +286,9 @@ mod tests {
             .unwrap()
             .unwrap();
         let rgb = RgbImage::from_fn(320, 240, |u, _| Rgb([(u / 2) as u8, 0, 255]));
-        let out = lens.undistort_colour(&rgb, &k);
+        let depth = DepthImage::from_pixel(320, 240, Luma([1.0]));
+        let (_, out) = lens.undistort_frame(&depth, Some(rgb), &k);
+        let out = out.unwrap();
         // The centre stays put; with k1 > 0 an outer pixel takes its colour from farther out.
         assert_eq!(out.get_pixel(160, 120).0[0], 80);
         assert!(out.get_pixel(300, 120).0[0] > 150);

@@ -289,7 +289,8 @@ pub fn render_sensor(
         return r;
     };
     if let Some(a) = &model.artefacts {
-        let second = render_packaged(&a.second_view(camera), shelf, boxes, packaging).depth;
+        // Only its depth is looked at, which packaging does not change.
+        let second = render(&a.second_view(camera), shelf, boxes).depth;
         a.apply(
             camera,
             &mut r.depth,

@@ -54,51 +54,52 @@ impl Sensor {
     /// The profile's model with its random draws seeded; `None` for the ideal camera.
     pub fn model(self, seed: u64) -> Option<SensorModel> {
         let kinect = NoiseModel::kinect(seed);
-        let artefacts = match self {
+        let (noise, artefacts) = match self {
             Sensor::Ideal => return None,
-            Sensor::Kinect => None,
-            Sensor::StructuredLight => Some(Artefacts {
-                baseline: 0.075,
-                emitter_offset: 1.0,
-                disparity_step: 1.0 / 8.0,
-                depth_unit: 0.001,
-                dark_level: 40.0,
-                glossy_share: 0.25,
-                glossy_shelf: false,
-                gloss_lobe: 2.5f64.to_radians(),
-                flying: 0.3,
-                min_range: 0.2,
-                max_range: 4.0,
-            }),
-            Sensor::ActiveStereo => Some(Artefacts {
-                baseline: 0.05,
-                emitter_offset: 0.5,
-                disparity_step: 1.0 / 32.0,
-                depth_unit: 0.001,
-                dark_level: 50.0,
-                glossy_share: 0.25,
-                glossy_shelf: true,
-                gloss_lobe: 3f64.to_radians(),
-                flying: 0.5,
-                min_range: 0.17,
-                max_range: 6.0,
-            }),
-        };
-        let noise = match self {
-            // A 0.08 pixel disparity error at a D435's 385 pixel focal length and 50 mm
-            // baseline: 0.08 / (385 * 0.05) = 4.2 mm at one metre, growing with z squared.
-            Sensor::ActiveStereo => NoiseModel {
-                sigma_base: 0.0004,
-                sigma_quadratic: 0.0042,
-                sigma_reference: 0.0,
-                edge_dropout: 0.2,
-                ..kinect
-            },
-            Sensor::StructuredLight => NoiseModel {
-                edge_dropout: 0.3,
-                ..kinect
-            },
-            Sensor::Ideal | Sensor::Kinect => kinect,
+            Sensor::Kinect => (kinect, None),
+            Sensor::StructuredLight => (
+                NoiseModel {
+                    edge_dropout: 0.3,
+                    ..kinect
+                },
+                Some(Artefacts {
+                    baseline: 0.075,
+                    emitter_offset: 1.0,
+                    disparity_step: 1.0 / 8.0,
+                    depth_unit: 0.001,
+                    dark_level: 40.0,
+                    glossy_share: 0.25,
+                    glossy_shelf: false,
+                    gloss_lobe: 2.5f64.to_radians(),
+                    flying: 0.3,
+                    min_range: 0.2,
+                    max_range: 4.0,
+                }),
+            ),
+            Sensor::ActiveStereo => (
+                // A 0.08 pixel disparity error at a D435's 385 pixel focal length and 50 mm
+                // baseline: 0.08 / (385 * 0.05) = 4.2 mm at one metre, growing with z squared.
+                NoiseModel {
+                    sigma_base: 0.0004,
+                    sigma_quadratic: 0.0042,
+                    sigma_reference: 0.0,
+                    edge_dropout: 0.2,
+                    ..kinect
+                },
+                Some(Artefacts {
+                    baseline: 0.05,
+                    emitter_offset: 0.5,
+                    disparity_step: 1.0 / 32.0,
+                    depth_unit: 0.001,
+                    dark_level: 50.0,
+                    glossy_share: 0.25,
+                    glossy_shelf: true,
+                    gloss_lobe: 3f64.to_radians(),
+                    flying: 0.5,
+                    min_range: 0.17,
+                    max_range: 6.0,
+                }),
+            ),
         };
         Some(SensorModel {
             sensor: self,
