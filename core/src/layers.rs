@@ -141,6 +141,7 @@ const PERCEPTION_STAGES: &[&str] = &[
     "params",
     "organize",
     "cluster",
+    "learned",
     "patch",
     "colour",
     "flush",

@@ -116,20 +116,17 @@ fn corrections_change_the_objects_and_keep_who_made_them() {
     assert!(err.contains("edits.json") && err.contains("from"), "{err}");
 }
 
-/// Floors a little under what the annotated real set scores today (count right in 5 of 16
-/// frames, mean mask IoU 0.813): a change that loses real-frame accuracy fails here.
-const REAL_COUNT_RIGHT_FLOOR: f64 = 0.25;
-const REAL_MEAN_IOU_FLOOR: f64 = 0.78;
-
-#[test]
-fn the_annotated_real_frames_score_above_their_floors() {
-    let out = cairn_ok(&[
+/// Scores the annotated real set with `extra` arguments, checking the document's shape.
+fn real_scores(extra: &[&str]) -> serde_json::Value {
+    let real = root().join("tests/real");
+    let mut args = vec![
         "eval-segmentation",
         "--real",
-        root().join("tests/real").to_str().unwrap(),
+        real.to_str().unwrap(),
         "--json",
-    ]);
-    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    ];
+    args.extend_from_slice(extra);
+    let doc: serde_json::Value = serde_json::from_str(&cairn_ok(&args)).unwrap();
     assert_eq!(doc["frames"], 16, "{doc}");
     let frames = doc["per_frame"].as_array().unwrap();
     for f in frames {
@@ -140,16 +137,6 @@ fn the_annotated_real_frames_score_above_their_floors() {
     }
     let right = frames.iter().filter(|f| f["found"] == f["true"]).count() as f64;
     assert_eq!(doc["count_right"].as_f64().unwrap(), right / 16.0);
-    assert!(
-        doc["count_right"].as_f64().unwrap() >= REAL_COUNT_RIGHT_FLOOR,
-        "count right in {} of the frames",
-        doc["count_right"]
-    );
-    assert!(
-        doc["mean_mask_iou"].as_f64().unwrap() >= REAL_MEAN_IOU_FLOOR,
-        "mean mask IoU {}",
-        doc["mean_mask_iou"]
-    );
     let sources: Vec<&str> = doc["per_source"]
         .as_array()
         .unwrap()
@@ -157,6 +144,38 @@ fn the_annotated_real_frames_score_above_their_floors() {
         .map(|s| s["source"].as_str().unwrap())
         .collect();
     assert_eq!(sources, ["collapse-net"]);
+    doc
+}
+
+fn assert_floors(doc: &serde_json::Value, count_right: f64, mean_iou: f64) {
+    assert!(
+        doc["count_right"].as_f64().unwrap() >= count_right,
+        "count right in {} of the frames",
+        doc["count_right"]
+    );
+    assert!(
+        doc["mean_mask_iou"].as_f64().unwrap() >= mean_iou,
+        "mean mask IoU {}",
+        doc["mean_mask_iou"]
+    );
+}
+
+/// Floors a little under what the annotated real set scores today (region growing: count
+/// right in 5 of 16 frames, mean mask IoU 0.813): a change that loses real-frame accuracy
+/// fails here.
+#[test]
+fn the_annotated_real_frames_score_above_their_floors() {
+    let doc = real_scores(&[]);
+    assert_eq!(doc["method"], "region-growing");
+    assert_floors(&doc, 0.25, 0.78);
+}
+
+/// The segmentation network alone scores 5 of 16 frames right at mean mask IoU 0.688.
+#[test]
+fn the_learned_method_scores_above_its_floors_on_the_real_frames() {
+    let doc = real_scores(&["--method", "learned"]);
+    assert_eq!(doc["method"], "learned");
+    assert_floors(&doc, 0.25, 0.65);
 }
 
 #[test]

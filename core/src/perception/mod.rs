@@ -13,6 +13,7 @@ pub mod evaluate;
 mod flush;
 mod grow;
 mod join;
+mod learned;
 pub mod lens;
 pub mod obb;
 mod occlusion;

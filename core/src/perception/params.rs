@@ -13,6 +13,9 @@ pub enum Method {
     /// Euclidean clustering of the voxel cloud with a k-d tree, clusters split by bounding-box
     /// decomposition (paper 003).
     Euclidean,
+    /// A class-agnostic network trained on rendered depth marks goods and the boundaries
+    /// between objects; connected cores between boundaries are the objects (UOIS-Net's idea).
+    Learned,
 }
 
 impl Method {
@@ -20,6 +23,7 @@ impl Method {
         match self {
             Method::RegionGrowing => "region-growing",
             Method::Euclidean => "euclidean",
+            Method::Learned => "learned",
         }
     }
 }
@@ -30,8 +34,9 @@ impl std::str::FromStr for Method {
         match s {
             "region-growing" => Ok(Method::RegionGrowing),
             "euclidean" => Ok(Method::Euclidean),
+            "learned" => Ok(Method::Learned),
             other => Err(format!(
-                "unknown segmentation method '{other}' (expected region-growing or euclidean)"
+                "unknown segmentation method '{other}' (expected region-growing, euclidean or learned)"
             )),
         }
     }
@@ -161,6 +166,14 @@ pub struct SegmentParams {
     pub min_object: usize,
     /// Pieces nowhere this many pixels wide (across and down) join the object they border most.
     pub sliver_width: usize,
+    /// The learned method: the fewest network pixels (half the working resolution) a core of
+    /// goods on no boundary must have to seed an object; smaller cores join their neighbours.
+    pub learned_core: usize,
+    /// Region growing: an object the segmentation network sees as two or more, each part at
+    /// least this share of it (and `min_object` pixels), is cut where the network cuts it. 0
+    /// (the default: on the real set it gains nothing yet) leaves region growing's objects as
+    /// they are and does not run the network.
+    pub learned_split: f64,
     /// Passes that give a pixel with no return the label most of its neighbours have.
     pub fill_passes: usize,
     /// Boxes take their axes from their faces' normals; a second face direction counts when at
@@ -293,6 +306,8 @@ impl Default for SegmentParams {
             decomposition: DecompositionParams::default(),
             min_object: 300,
             sliver_width: 5,
+            learned_core: 6,
+            learned_split: 0.0,
             fill_passes: 2,
             second_face_share: 0.1,
             min_thickness: 0.02,
@@ -424,6 +439,8 @@ impl SegmentParams {
         "decomposition.max_depth",
         "min_object",
         "sliver_width",
+        "learned_core",
+        "learned_split",
         "fill_passes",
         "second_face_share",
         "min_thickness",
@@ -543,6 +560,8 @@ impl SegmentParams {
             ),
             "min_object" => (Usize(&mut self.min_object), r(Count, 0.0, PIXELS)),
             "sliver_width" => (Usize(&mut self.sliver_width), r(Count, 0.0, 1000.0)),
+            "learned_core" => (Usize(&mut self.learned_core), r(Count, 1.0, PIXELS)),
+            "learned_split" => (F64(&mut self.learned_split), r(Number, 0.0, 1.0)),
             "fill_passes" => (Usize(&mut self.fill_passes), r(Count, 0.0, 100.0)),
             "second_face_share" => (F64(&mut self.second_face_share), r(Number, 0.0, 1.0)),
             "min_thickness" => (F32(&mut self.min_thickness), r(Mm, 0.0, 1000.0)),

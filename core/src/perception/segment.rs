@@ -19,6 +19,7 @@ use super::colour::goods_parts;
 use super::flush::split_flush_faces;
 use super::grow::region_growing;
 use super::join::{absorb_slivers, join_cut_parts, join_small_box_faces};
+use super::learned::{learned_labels, regroup};
 use super::occlusion::join_occluded;
 pub(super) use super::organize::{NONE, Organized, organize};
 pub use super::params::{FlushParams, Method, ParamRange, ParamUnit, SegmentParams};
@@ -163,6 +164,24 @@ pub fn segment_with_walls(
                 None => grown,
             }
         }
+        Method::Learned => {
+            let focal = camera.intrinsics.fx as f32;
+            match learned_labels(depth, focal, &foreground, params.learned_core) {
+                Ok(labels) => {
+                    let count = labels
+                        .iter()
+                        .filter(|&&l| l != NONE)
+                        .max()
+                        .map_or(0, |&l| l as usize + 1);
+                    let colours = frame.dominant_colours(&labels, count);
+                    (labels.clone(), labels, colours)
+                }
+                Err(e) => {
+                    tracing::error!("{e}; the frame is segmented by region growing instead");
+                    region_growing(&frame, &foreground, params)
+                }
+            }
+        }
         Method::Euclidean => {
             let labels = euclidean(&frame, &foreground, params);
             let count = labels
@@ -175,11 +194,26 @@ pub fn segment_with_walls(
         }
     };
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
-    join_occluded(&mut labels, &faces, &face_colours, &frame, params);
+    // The network sees a face cut in two by something in front as one object already.
+    if params.method != Method::Learned {
+        join_occluded(&mut labels, &faces, &face_colours, &frame, params);
+    }
     if params.method == Method::RegionGrowing {
         let cut_parts = split_flush_faces(&mut labels, &faces, &frame, params);
         join_cut_parts(&mut labels, &faces, &frame, params, &cut_parts);
         join_small_box_faces(&mut labels, &faces, &frame, params);
+    }
+    if params.method == Method::RegionGrowing && params.learned_split > 0.0 {
+        let focal = camera.intrinsics.fx as f32;
+        match learned_labels(depth, focal, &foreground, params.learned_core) {
+            Ok(learned) => regroup(
+                &mut labels,
+                &learned,
+                params.min_object,
+                params.learned_split,
+            ),
+            Err(e) => tracing::error!("{e}; region growing's objects are kept as they are"),
+        }
     }
     let (w, h) = (frame.width as u32, frame.height as u32);
     let mut masks = relabel(&labels, w, h, params.min_object);
