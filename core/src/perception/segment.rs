@@ -167,31 +167,14 @@ pub fn segment_with_walls(
         Method::Learned => {
             let focal = camera.intrinsics.fx as f32;
             match learned_labels(depth, focal, &foreground, params.learned_core) {
-                Ok(labels) => {
-                    let count = labels
-                        .iter()
-                        .filter(|&&l| l != NONE)
-                        .max()
-                        .map_or(0, |&l| l as usize + 1);
-                    let colours = frame.dominant_colours(&labels, count);
-                    (labels.clone(), labels, colours)
-                }
+                Ok(labels) => whole_objects(&frame, labels),
                 Err(e) => {
                     tracing::error!("{e}; the frame is segmented by region growing instead");
                     region_growing(&frame, &foreground, params)
                 }
             }
         }
-        Method::Euclidean => {
-            let labels = euclidean(&frame, &foreground, params);
-            let count = labels
-                .iter()
-                .filter(|&&l| l != NONE)
-                .max()
-                .map_or(0, |&l| l as usize + 1);
-            let colours = frame.dominant_colours(&labels, count);
-            (labels.clone(), labels, colours)
-        }
+        Method::Euclidean => whole_objects(&frame, euclidean(&frame, &foreground, params)),
     };
     absorb_slivers(&mut labels, frame.width, frame.height, params.sliver_width);
     // The network sees a face cut in two by something in front as one object already.
@@ -224,6 +207,21 @@ pub fn segment_with_walls(
         boxes,
         planes,
     }
+}
+
+/// Labels of a method that finds whole objects rather than faces: each object is its own one
+/// face, with its dominant colour.
+fn whole_objects(
+    frame: &Organized,
+    labels: Vec<u32>,
+) -> (Vec<u32>, Vec<u32>, Vec<Option<[f32; 2]>>) {
+    let count = labels
+        .iter()
+        .filter(|&&l| l != NONE)
+        .max()
+        .map_or(0, |&l| l as usize + 1);
+    let colours = frame.dominant_colours(&labels, count);
+    (labels.clone(), labels, colours)
 }
 
 /// Final ids 1..=n for the labels that cover at least `min_pixels`, left to right by centroid.
