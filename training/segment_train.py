@@ -156,7 +156,15 @@ def train(args):
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     start, steps_total = 0, args.epochs * len(loader)
-    if (work / "checkpoint.pt").exists():
+    if args.init and not (work / "checkpoint.pt").exists():
+        # Carry on from another run's weights and optimiser with the schedule started afresh.
+        state = torch.load(args.init)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimiser"])
+        for g in opt.param_groups:
+            g["lr"] = args.lr
+        print(f"starting from {args.init}")
+    elif (work / "checkpoint.pt").exists():
         state = torch.load(work / "checkpoint.pt")
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimiser"])
@@ -264,6 +272,7 @@ def main():
     t.add_argument("--width", type=float, default=1.0)
     t.add_argument("--threads", type=int, default=os.cpu_count())
     t.add_argument("--seed", type=int, default=1)
+    t.add_argument("--init", help="a checkpoint whose weights and optimiser to start from")
     e = sub.add_parser("export")
     e.add_argument("--work", required=True)
     e.add_argument("--out", required=True)

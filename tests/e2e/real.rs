@@ -170,7 +170,7 @@ fn the_annotated_real_frames_score_above_their_floors() {
     assert_floors(&doc, 0.25, 0.78);
 }
 
-/// The segmentation network alone scores 5 of 16 frames right at mean mask IoU 0.688.
+/// The segmentation network alone scores 5 of 16 frames right at mean mask IoU 0.708.
 #[test]
 fn the_learned_method_scores_above_its_floors_on_the_real_frames() {
     let doc = real_scores(&["--method", "learned"]);
