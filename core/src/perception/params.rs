@@ -171,8 +171,8 @@ pub struct SegmentParams {
     pub learned_core: usize,
     /// Region growing: an object the segmentation network sees as two or more, each part at
     /// least this share of it (and `min_object` pixels), is cut where the network cuts it. 0
-    /// (the default: on the real set it gains nothing yet) leaves region growing's objects as
-    /// they are and does not run the network.
+    /// (the default: what it gains on the real set, it loses on generated scenes) leaves region
+    /// growing's objects as they are and does not run the network.
     pub learned_split: f64,
     /// Passes that give a pixel with no return the label most of its neighbours have.
     pub fill_passes: usize,
