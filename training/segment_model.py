@@ -90,8 +90,8 @@ def merge(cin, cout):
 
 
 class SegmentNet(nn.Module):
-    """A small U-Net: about a gigaflop per 320 x 240 frame, so that it runs in tens of
-    milliseconds on two CPU cores. Inputs must be a multiple of 16 on each side."""
+    """A small U-Net: about a billion multiply-adds per 320 x 240 frame, counted layer by
+    layer, small enough for two CPU cores. Inputs must be a multiple of 16 on each side."""
 
     def __init__(self, width=1.0):
         super().__init__()

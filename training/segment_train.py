@@ -78,7 +78,7 @@ def augment(z, lab, focal, rng):
         far = near + rng.uniform(0.12, 0.4)
         outside = (z <= near) | (z >= far)
         z[outside] = 0
-        lab[outside & (z == 0)] = 0
+        lab[outside] = 0
         step = (far - near) / 255.0
         z = np.where(z > 0, near + np.round((z - near) / step) * step, 0)
     # Holes: blobs with no return (dark print, gloss) and scattered dropped pixels.
@@ -211,7 +211,9 @@ def export(args):
 
 
 def cut(goods, boundary, min_core=6):
-    """The objects of a goods and a boundary map (numpy mirror of perception/learned.rs)."""
+    """The objects of a goods and a boundary map, near what perception/learned.rs does: there a
+    goods pixel joins the core it reaches first through goods, here the nearest core in a
+    straight line, so `score` is a quick reading and `cairn eval-segmentation` the figure."""
     from scipy import ndimage
 
     cores, n = ndimage.label(goods & ~boundary)

@@ -170,7 +170,20 @@ pub fn segment_with_walls(
                 Ok(labels) => whole_objects(&frame, labels),
                 Err(e) => {
                     tracing::error!("{e}; the frame is segmented by region growing instead");
-                    region_growing(&frame, &foreground, params)
+                    // The whole of region growing, its joins and cuts too, not its first stage.
+                    let growing = SegmentParams {
+                        method: Method::RegionGrowing,
+                        ..*params
+                    };
+                    return segment_with_walls(
+                        depth,
+                        colour,
+                        camera,
+                        shelf,
+                        walls,
+                        range_limit,
+                        &growing,
+                    );
                 }
             }
         }
