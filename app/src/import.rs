@@ -62,7 +62,8 @@ pub struct FrameArgs {
     /// MCAP: import the depth message logged nearest this time (ns).
     #[arg(long)]
     time: Option<u64>,
-    /// How objects are found: region-growing (paper 000 IV-B) or euclidean (paper 003).
+    /// How objects are found: region-growing (paper 000 IV-B), euclidean (paper 003) or learned
+    /// (the segmentation network, docs/import.md).
     #[arg(long, default_value = "region-growing")]
     method: Method,
     /// A segmentation parameter, NAME=VALUE (docs/import.md; lengths in mm, angles in

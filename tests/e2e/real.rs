@@ -161,13 +161,19 @@ fn assert_floors(doc: &serde_json::Value, count_right: f64, mean_iou: f64) {
 }
 
 /// Floors a little under what the annotated real set scores today (region growing: count
-/// right in 5 of 16 frames, mean mask IoU 0.813): a change that loses real-frame accuracy
-/// fails here.
+/// right in 9 of 16 frames, mean mask IoU 0.824): a change that loses real-frame accuracy
+/// fails here. Without the join across a dark print's holes it scores 5 of 16 at 0.813.
 #[test]
 fn the_annotated_real_frames_score_above_their_floors() {
     let doc = real_scores(&[]);
     assert_eq!(doc["method"], "region-growing");
-    assert_floors(&doc, 0.25, 0.78);
+    assert_floors(&doc, 0.5, 0.8);
+    let unjoined = real_scores(&["--set", "hole_returns=0"]);
+    assert!(
+        unjoined["count_right"].as_f64() < doc["count_right"].as_f64(),
+        "the join across holes is what lifts the count: {} without it",
+        unjoined["count_right"]
+    );
 }
 
 /// The segmentation network alone scores 5 of 16 frames right at mean mask IoU 0.708.

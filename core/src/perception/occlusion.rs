@@ -12,11 +12,13 @@
 //! cross (or each coming up to the other's plane, or a front coming up to a top that ends near
 //! it along that line, or, with colour, of one colour), with the hull judged against the
 //! surface the two planes make. Square faces join only when every face of the one box fits
-//! every face of the other.
+//! every face of the other. A face can also be cut in two by what the sensor fails to see on
+//! it, a dark print or a shine: then holes lie between the pieces, with a few returns in their
+//! plane ([`join_across_holes`]).
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
-use nalgebra::{Matrix3, Point2, Point3, Vector3};
+use nalgebra::{Matrix3, Point2, Point3, Vector2, Vector3};
 
 use crate::scene::convex_hull;
 
@@ -138,6 +140,35 @@ impl Piece {
         let offset = normal.dot(&(spread.mean - centroid));
         let off_plane = normal.dot(&(spread.covariance * normal)).max(0.0) + offset * offset;
         middle.sqrt() <= tolerance && off_plane.sqrt() <= tolerance
+    }
+
+    /// The smallest and largest column and row the piece covers.
+    fn extent(&self) -> Option<[u32; 4]> {
+        let rows = || {
+            self.rows
+                .iter()
+                .enumerate()
+                .filter_map(|(y, r)| r.map(|r| (y as u32, r)))
+        };
+        Some([
+            rows().map(|(_, r)| r.0).min()?,
+            rows().map(|(y, _)| y).min()?,
+            rows().map(|(_, r)| r.1).max()?,
+            rows().map(|(y, _)| y).max()?,
+        ])
+    }
+
+    /// The centre of the piece's outline in the image: each row's span weighted by its width.
+    fn image_centre(&self) -> Option<Point2<f64>> {
+        let (mut sum, mut weight) = (Vector2::zeros(), 0.0);
+        for (y, row) in self.rows.iter().enumerate() {
+            if let Some((lo, hi)) = row {
+                let width = f64::from(hi - lo + 1);
+                sum += Vector2::new(f64::from(lo + hi) / 2.0, y as f64) * width;
+                weight += width;
+            }
+        }
+        (weight > 0.0).then(|| Point2::from(sum / weight))
     }
 
     /// Convex hull of the pixel centres, counter-clockwise in image coordinates: the hull of
@@ -447,20 +478,15 @@ fn faces_of_one_box(
     }
 }
 
-/// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
-/// something nearer (see the module's comment). `labels` holds each pixel's object and `faces`
-/// its face, [`NONE`] for none; objects join by relabelling. Two pieces never join where a face
-/// of one and a face of the other show different `dominant` colours (indexed by face).
-pub(super) fn join_occluded(
-    labels: &mut [u32],
+/// One piece per face of an object, and the number of faces: each face's pixels, with the
+/// points whose normal agrees with the face's mean normal (within region growing's smoothness)
+/// counting for its plane.
+fn face_pieces(
+    labels: &[u32],
     faces: &[u32],
-    dominant: &[Option<[f32; 2]>],
     frame: &Organized,
     params: &SegmentParams,
-) {
-    if params.occluded_distance <= 0.0 {
-        return;
-    }
+) -> (BTreeMap<u32, Piece>, usize) {
     let (w, h) = (frame.width, frame.height);
     let face_count = faces
         .iter()
@@ -479,7 +505,6 @@ pub(super) fn join_occluded(
         .map(|sum| sum.try_normalize(f32::EPSILON))
         .collect();
     let cos_smooth = params.smoothness.cos();
-    // One piece per face, knowing its object.
     let mut by_face: BTreeMap<u32, Piece> = BTreeMap::new();
     for (i, (&object, &face)) in labels.iter().zip(faces).enumerate() {
         if object == NONE || face == NONE {
@@ -496,6 +521,25 @@ pub(super) fn join_occluded(
             frame.valid(i).then(|| (&frame.points[i], on_face)),
         );
     }
+    (by_face, face_count)
+}
+
+/// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
+/// something nearer (see the module's comment). `labels` holds each pixel's object and `faces`
+/// its face, [`NONE`] for none; objects join by relabelling. Two pieces never join where a face
+/// of one and a face of the other show different `dominant` colours (indexed by face).
+pub(super) fn join_occluded(
+    labels: &mut [u32],
+    faces: &[u32],
+    dominant: &[Option<[f32; 2]>],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    if params.occluded_distance <= 0.0 {
+        return;
+    }
+    let (w, h) = (frame.width, frame.height);
+    let (by_face, face_count) = face_pieces(labels, faces, frame, params);
     // Faces that touch are already judged by region growing: two coplanar faces sharing a
     // border belong to two flush boxes, not to one face. (Their objects may touch elsewhere:
     // a box's top borders both pieces of its front, and region growing leaves the second
@@ -736,6 +780,288 @@ pub(super) fn join_occluded(
             planes[a] = flat(&pieces[a]);
             planes.remove(b);
         }
+    }
+    for l in labels.iter_mut() {
+        if *l != NONE {
+            *l = root(&group, *l);
+        }
+    }
+}
+
+/// What the pixels inside the hull of two coplanar faces show, for [`join_across_holes`].
+#[derive(Debug, Default, Clone, Copy)]
+struct Gap {
+    /// Pixels of the two faces' objects.
+    own: usize,
+    /// Returns in the faces' plane, away from the two objects' edges, that no object of
+    /// `min_object` pixels holds: what a sensor still sees of a dark or shiny face.
+    in_plane: usize,
+    /// Other returns: the background, the shelf, something in front, another object.
+    stray: usize,
+    /// All pixels inside the hull.
+    hull: usize,
+}
+
+/// Tallies the hull of `piece` against the plane (`centroid`, unit `normal` facing the camera),
+/// row by row until more than `occluded_stray` of the hull is stray. `own(i)` says whether
+/// pixel i is one of the two objects', `object_of(i)` which object of `min_object` pixels or
+/// more holds it.
+fn gap_between(
+    frame: &Organized,
+    piece: &Piece,
+    plane: (&Vector3<f64>, &Vector3<f64>),
+    own: impl Fn(usize) -> bool,
+    object_of: impl Fn(usize) -> Option<u32>,
+    params: &SegmentParams,
+) -> Gap {
+    let mut gap = Gap::default();
+    let hull = piece.hull();
+    if hull.len() < 3 {
+        return gap;
+    }
+    let (w, h) = (frame.width, frame.height);
+    let eye = frame.eye.coords.cast::<f64>();
+    let cos_smooth = f64::from(params.smoothness.cos());
+    let (top, bottom) = hull
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(t, b), p| (t.min(p.y), b.max(p.y)));
+    let (y0, y1) = (top.max(0.0) as usize, (bottom.max(0.0) as usize).min(h - 1));
+    // The band along the two objects' outlines, where depth mixes a face with what lies
+    // behind it: a flying pixel there can land in the plane without being the face.
+    let band = params.own_band;
+    let near_own = |x: usize, y: usize| {
+        (y.saturating_sub(band)..=(y + band).min(h - 1))
+            .any(|ny| (x.saturating_sub(band)..=(x + band).min(w - 1)).any(|nx| own(ny * w + nx)))
+    };
+    let rows: Vec<(usize, usize, usize)> = (y0..=y1)
+        .filter_map(|y| {
+            let (lo, hi) = span(&hull, y as f64)?;
+            let (from, to) = ((lo - 1e-6).ceil().max(0.0), (hi + 1e-6).floor());
+            let (from, to) = (from as usize, (to.max(0.0) as usize).min(w - 1));
+            (to >= from).then_some((y, from, to))
+        })
+        .collect();
+    gap.hull = rows.iter().map(|&(_, from, to)| to + 1 - from).sum();
+    // Past this much else in the outline the pieces are not one face: no need to look on.
+    let stray_limit = f64::from(params.occluded_stray) * gap.hull as f64;
+    for &(y, from, to) in &rows {
+        if gap.stray as f64 > stray_limit {
+            break;
+        }
+        for x in from..=to {
+            let i = y * w + x;
+            if own(i) {
+                gap.own += 1;
+                continue;
+            }
+            if !frame.valid(i) {
+                continue;
+            }
+            // Off the plane along the line of sight, as depth and its noise are measured.
+            let point = frame.points[i].coords.cast::<f64>();
+            let sight = (point - eye).normalize();
+            let off = plane.1.dot(&(point - plane.0)) / plane.1.dot(&sight).abs().max(1e-3);
+            // A surface crossing the plane (the floor at the foot of a gap between two boxes)
+            // has points in it too, but faces another way: only a return with no normal of its
+            // own (a speck) or one that agrees with the plane's is the face.
+            let normal = frame.normals[i].cast::<f64>();
+            let facing = normal == Vector3::zeros() || normal.dot(plane.1) >= cos_smooth;
+            if off.abs() <= f64::from(params.occluded_distance)
+                && facing
+                && object_of(i).is_none()
+                && !near_own(x, y)
+            {
+                gap.in_plane += 1;
+            } else {
+                gap.stray += 1;
+            }
+        }
+    }
+    gap
+}
+
+/// How alike two pieces reach along the band between them, the line square to the one from
+/// one's centre to the other's in the image: the stretch both cover as a share of the longer
+/// one's. The two sides of one face that a dark band crosses end where the face does; a box
+/// standing on another, its front flush with the other's, is mostly narrower or wider.
+fn alike_along_band(a: &Piece, b: &Piece) -> f64 {
+    let (Some(ca), Some(cb)) = (a.image_centre(), b.image_centre()) else {
+        return 0.0;
+    };
+    let Some(across) = (cb - ca).try_normalize(1e-9) else {
+        return 0.0;
+    };
+    let along = Vector2::new(-across.y, across.x);
+    let stretch = |p: &Piece| {
+        p.hull().iter().fold((f64::MAX, f64::MIN), |(lo, hi), q| {
+            let t = along.dot(&q.coords);
+            (lo.min(t), hi.max(t))
+        })
+    };
+    let ((a0, a1), (b0, b1)) = (stretch(a), stretch(b));
+    let longer = (a1 - a0).max(b1 - b0);
+    if longer <= 0.0 {
+        return 0.0;
+    }
+    (a1.min(b1) - a0.max(b0)).max(0.0) / longer
+}
+
+/// Joins objects whose faces are pieces of one plane with nothing between them but holes and
+/// scattered returns in that plane: one face whose dark print or shine the sensor barely sees.
+/// The pieces' convex outline in the image holds the two objects, pixels with no return, and
+/// returns that lie in the plane away from the pieces' edges, at least `hole_returns` of what
+/// is not the two objects' pixels; at most `occluded_stray` of the outline shows anything else;
+/// and the two reach alike along the band between them (`hole_span`).
+/// Two boxes apart show what lies behind them in the gap (or, with the background beyond the
+/// sensor's range, nothing at all); two boxes flush have no gap to see into. Faces that touch,
+/// or show different colours, never join here.
+pub(super) fn join_across_holes(
+    labels: &mut [u32],
+    faces: &[u32],
+    dominant: &[Option<[f32; 2]>],
+    frame: &Organized,
+    params: &SegmentParams,
+) {
+    if params.hole_returns <= 0.0 || params.occluded_distance <= 0.0 {
+        return;
+    }
+    let w = frame.width;
+    let (by_face, face_count) = face_pieces(labels, faces, frame, params);
+    // Border pixels per pair of faces: region growing judged the edge of faces sharing
+    // `min_border` of them and kept the faces apart; fewer, it never judged.
+    let mut borders: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut sizes: HashMap<u32, usize> = HashMap::new();
+    for i in 0..labels.len() {
+        if labels[i] == NONE {
+            continue;
+        }
+        *sizes.entry(labels[i]).or_default() += 1;
+        let (x, y) = (i % w, i / w);
+        for j in [
+            (x + 1 < w).then_some(i + 1),
+            (y + 1 < frame.height).then_some(i + w),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let (fa, fb) = (faces[i], faces[j]);
+            if labels[j] != NONE && fa != NONE && fb != NONE && fa != fb {
+                *borders.entry((fa.min(fb), fa.max(fb))).or_default() += 1;
+            }
+        }
+    }
+    let colours = frame.region_colours(faces, face_count);
+    let distance = f64::from(params.occluded_distance);
+    let cos_angle = f64::from(params.occluded_angle).cos();
+    let eye = frame.eye;
+    let flat = |p: &Piece| p.plane(&eye).filter(|plane| plane.2 <= distance / 2.0);
+    let mut pieces: Vec<Piece> = by_face
+        .into_values()
+        .filter(|p| p.count >= params.min_patch)
+        .collect();
+    let mut planes: Vec<_> = pieces.iter().map(flat).collect();
+    let mut group: HashMap<u32, u32> = HashMap::new();
+    let root = |group: &HashMap<u32, u32>, mut l: u32| {
+        while let Some(&up) = group.get(&l) {
+            l = up;
+        }
+        l
+    };
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for a in 0..pieces.len() {
+            let ga = root(&group, pieces[a].object);
+            for b in a + 1..pieces.len() {
+                let gb = root(&group, pieces[b].object);
+                let (larger, smaller) = if pieces[a].fit_count >= pieces[b].fit_count {
+                    (a, b)
+                } else {
+                    (b, a)
+                };
+                let Some((cl, nl, _)) = planes[larger] else {
+                    continue;
+                };
+                // A strip too narrow for a plane of its own is judged by its points alone: the
+                // side of a face left beside a dark band may be a few pixels wide.
+                let coplanar = match planes[smaller] {
+                    Some((cs, ns, _)) => {
+                        nl.dot(&ns) >= cos_angle && nl.dot(&(cs - cl)).abs() <= distance
+                    }
+                    None => false,
+                } || pieces[smaller].thin_in_plane(&cl, &nl, distance / 2.0);
+                if ga == gb
+                    || !coplanar
+                    || !same_chroma(
+                        colours[pieces[a].faces[0] as usize],
+                        colours[pieces[b].faces[0] as usize],
+                        params,
+                    )
+                    || pieces[a].faces.iter().any(|&x| {
+                        pieces[b].faces.iter().any(|&y| {
+                            borders
+                                .get(&(x.min(y), x.max(y)))
+                                .is_some_and(|&n| n >= params.min_border)
+                                || distinct_colours(
+                                    dominant[x as usize],
+                                    dominant[y as usize],
+                                    params,
+                                )
+                        })
+                    })
+                {
+                    continue;
+                }
+                let alike = alike_along_band(&pieces[a], &pieces[b]);
+                if alike < f64::from(params.hole_span) {
+                    continue;
+                }
+                let joined = pieces[a].merge(&pieces[b]);
+                let Some((c, n, _)) = flat(&joined) else {
+                    continue;
+                };
+                let labels = &*labels;
+                let groups = &group;
+                let own = |i: usize| {
+                    labels[i] != NONE && {
+                        let g = root(groups, labels[i]);
+                        g == ga || g == gb
+                    }
+                };
+                let object_of = |i: usize| {
+                    (labels[i] != NONE && sizes[&labels[i]] >= params.min_object)
+                        .then_some(labels[i])
+                };
+                let gap = gap_between(frame, &joined, (&c, &n), own, object_of, params);
+                let between = gap.hull.saturating_sub(gap.own).max(1) as f64;
+                let returns = gap.in_plane as f64 / between;
+                tracing::trace!(
+                    ?gap,
+                    returns,
+                    alike,
+                    a = ?pieces[a].extent(),
+                    b = ?pieces[b].extent(),
+                    "two coplanar objects apart across holes"
+                );
+                if gap.stray as f64 <= f64::from(params.occluded_stray) * gap.hull as f64
+                    && returns >= f64::from(params.hole_returns)
+                    && best.is_none_or(|b| returns > b.0)
+                {
+                    best = Some((returns, a, b));
+                }
+            }
+        }
+        let Some((_, a, b)) = best else {
+            break;
+        };
+        let (ga, gb) = (
+            root(&group, pieces[a].object),
+            root(&group, pieces[b].object),
+        );
+        group.insert(ga.max(gb), ga.min(gb));
+        pieces[a] = pieces[a].merge(&pieces[b]);
+        pieces.remove(b);
+        planes[a] = flat(&pieces[a]);
+        planes.remove(b);
     }
     for l in labels.iter_mut() {
         if *l != NONE {

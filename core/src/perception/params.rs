@@ -137,6 +137,14 @@ pub struct SegmentParams {
     /// overlap (something in front hides their shared edge) are one box's when each comes
     /// within this distance of the other's plane. 0 turns this off.
     pub occluded_reach: f32,
+    /// Two coplanar objects with nothing between them but holes and returns in their plane are
+    /// one face the sensor barely sees (dark print, shine) when those returns are at least this
+    /// share of what lies between them; the two other tests are `occluded_distance`,
+    /// `occluded_angle` and `occluded_stray`. 0 turns the join off.
+    pub hole_returns: f32,
+    /// ...and when the two reach alike along the band between them: the stretch both cover is
+    /// at least this share of the longer one's.
+    pub hole_span: f32,
     /// A face that is the fronts of boxes standing flush is cut in two when the cut explains
     /// open space (rectangle in which the camera sees past the face's plane) of at least this
     /// share of the face's area. 0 turns the test off (docs/import.md).
@@ -296,6 +304,8 @@ impl Default for SegmentParams {
             occluded_angle: 10f32.to_radians(),
             occluded_stray: 0.035,
             occluded_reach: 0.005,
+            hole_returns: 0.01,
+            hole_span: 0.8,
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
@@ -425,6 +435,8 @@ impl SegmentParams {
         "occluded_angle",
         "occluded_stray",
         "occluded_reach",
+        "hole_returns",
+        "hole_span",
         "notch_share",
         "notch_depth",
         "step_depth",
@@ -533,6 +545,8 @@ impl SegmentParams {
             "occluded_angle" => (F32(&mut self.occluded_angle), r(Degrees, 0.0, 90.0)),
             "occluded_stray" => (F32(&mut self.occluded_stray), r(Number, 0.0, 1.0)),
             "occluded_reach" => (F32(&mut self.occluded_reach), r(Mm, 0.0, 1000.0)),
+            "hole_returns" => (F32(&mut self.hole_returns), r(Number, 0.0, 1.0)),
+            "hole_span" => (F32(&mut self.hole_span), r(Number, 0.0, 1.0)),
             "notch_share" => (F32(&mut self.notch_share), r(Number, 0.0, 1.0)),
             "notch_depth" => (F32(&mut self.notch_depth), r(Mm, 0.0, 1000.0)),
             "step_depth" => (F32(&mut self.step_depth), r(Mm, 0.0, 1000.0)),

@@ -20,7 +20,7 @@ use super::flush::split_flush_faces;
 use super::grow::region_growing;
 use super::join::{absorb_slivers, join_cut_parts, join_small_box_faces};
 use super::learned::{learned_labels, regroup};
-use super::occlusion::join_occluded;
+use super::occlusion::{join_across_holes, join_occluded};
 pub(super) use super::organize::{NONE, Organized, organize};
 pub use super::params::{FlushParams, Method, ParamRange, ParamUnit, SegmentParams};
 use super::plane::{FoundPlane, Plane, find_shelf_planes, shelf_planes};
@@ -198,6 +198,9 @@ pub fn segment_with_walls(
         let cut_parts = split_flush_faces(&mut labels, &faces, &frame, params);
         join_cut_parts(&mut labels, &faces, &frame, params, &cut_parts);
         join_small_box_faces(&mut labels, &faces, &frame, params);
+    }
+    if params.method != Method::Learned {
+        join_across_holes(&mut labels, &faces, &face_colours, &frame, params);
     }
     if params.method == Method::RegionGrowing && params.learned_split > 0.0 {
         let focal = camera.intrinsics.fx as f32;
@@ -951,6 +954,139 @@ mod tests {
             found(&scene, &uncut).predicted,
             1,
             "one face without the notch test"
+        );
+    }
+
+    /// `scene` with the pixels of object `id` whose columns (as a share of the object's width,
+    /// left to right) lie in `band` and whose rows lie in `rows` (shares of its height, top
+    /// to bottom) left without a return, but for one pixel in every `keep` x
+    /// `keep` block: a dark print the sensor barely sees. The truth keeps only the pixels with
+    /// a return, as the real frames' masks do.
+    fn with_dark_band(
+        scene: &(Camera, Shelf, DepthImage, LabelImage),
+        id: ObjectId,
+        band: (f64, f64),
+        rows: (f64, f64),
+        keep: u32,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let (camera, shelf, mut depth, mut truth) = scene.clone();
+        let pixels: Vec<(u32, u32)> = truth
+            .enumerate_pixels()
+            .filter(|p| p.2.0[0] == id)
+            .map(|(x, y, _)| (x, y))
+            .collect();
+        let (x0, x1) = pixels
+            .iter()
+            .fold((u32::MAX, 0), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
+        let (y0, y1) = pixels
+            .iter()
+            .fold((u32::MAX, 0), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let share = |v: u32, lo: u32, hi: u32| f64::from(v - lo) / f64::from((hi - lo).max(1));
+        for (x, y) in pixels {
+            let across = share(x, x0, x1);
+            if (band.0..band.1).contains(&across)
+                && (rows.0..rows.1).contains(&share(y, y0, y1))
+                && (x % keep != 0 || y % keep != 0)
+            {
+                depth.put_pixel(x, y, image::Luma([0.0]));
+                truth.put_pixel(x, y, image::Luma([0]));
+            }
+        }
+        (camera, shelf, depth, truth)
+    }
+
+    /// `scene` with every return more than `reach` metres farther than the nearest cut away,
+    /// as an 8-bit encoding over a range does to the shelf behind the goods.
+    fn beyond_range(
+        scene: &(Camera, Shelf, DepthImage, LabelImage),
+        reach: f32,
+    ) -> (Camera, Shelf, DepthImage, LabelImage) {
+        let mut cut = scene.clone();
+        let nearest = cut
+            .2
+            .pixels()
+            .map(|p| p.0[0])
+            .filter(|&z| z > 0.0)
+            .fold(f32::MAX, f32::min);
+        for p in cut.2.pixels_mut() {
+            if p.0[0] > nearest + reach {
+                p.0[0] = 0.0;
+            }
+        }
+        cut
+    }
+
+    #[test]
+    fn a_face_whose_dark_print_the_sensor_barely_sees_is_one_object() {
+        // A band of dark print down the middle of a box's front leaves two strips with a
+        // return in every 6 x 6 pixels between them.
+        let scene = turned_scene_of(
+            &[(1, [0.165, 0.12, 0.05], [0.24, 0.10, 0.10], 0.0)],
+            640,
+            480,
+        );
+        let dark = with_dark_band(&scene, 1, (0.3, 0.75), (0.0, 1.01), 6);
+        let joined = found(&dark, &SegmentParams::default());
+        assert_eq!(joined.predicted, 1, "{joined:?}");
+        assert!(joined.mean_iou() > 0.9, "{joined:?}");
+        let off = SegmentParams {
+            hole_returns: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&dark, &off).predicted,
+            2,
+            "the case the test is about"
+        );
+    }
+
+    #[test]
+    fn two_boxes_with_no_return_between_them_stay_apart() {
+        // Fronts in one plane, a hand's width apart: the camera sees the shelf's back between
+        // them, or, with it cut away, nothing at all.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.09, 0.12, 0.05], [0.10, 0.10, 0.10], 0.0),
+                (2, [0.24, 0.12, 0.05], [0.10, 0.10, 0.10], 0.0),
+            ],
+            640,
+            480,
+        );
+        let cut_away = beyond_range(&scene, 0.12);
+        for scene in [&scene, &cut_away] {
+            let scores = found(scene, &SegmentParams::default());
+            assert_eq!(scores.predicted, 2, "{scores:?}");
+        }
+    }
+
+    #[test]
+    fn a_box_standing_flush_on_another_over_its_own_dark_print_is_two_objects() {
+        // The upper box's lower half is dark print: between its light top and the lower box's
+        // front, in their one plane, the sensor sees a few returns. The two reach unalike
+        // along that band, as a box on a wider one does. The shelf lies beyond the depth's
+        // range and the lower box's top is dark too, as a camera level with the boxes would
+        // not see it: nothing else between them tells the two apart.
+        let scene = turned_scene_of(
+            &[
+                (1, [0.165, 0.12, 0.04], [0.22, 0.10, 0.08], 0.0),
+                (2, [0.165, 0.12, 0.13], [0.07, 0.10, 0.10], 0.0),
+            ],
+            640,
+            480,
+        );
+        let dark = with_dark_band(&beyond_range(&scene, 0.12), 2, (0.0, 1.01), (0.45, 1.01), 6);
+        let dark = with_dark_band(&dark, 1, (0.0, 1.01), (0.0, 0.3), 6);
+        let scores = found(&dark, &SegmentParams::default());
+        assert_eq!(scores.predicted, 2, "{scores:?}");
+        assert!(scores.mean_iou() > 0.7, "{scores:?}");
+        let any_span = SegmentParams {
+            hole_span: 0.0,
+            ..SegmentParams::default()
+        };
+        assert_eq!(
+            found(&dark, &any_span).predicted,
+            1,
+            "the case the test is about"
         );
     }
 
