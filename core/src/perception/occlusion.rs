@@ -973,6 +973,9 @@ pub(super) fn join_across_holes(
             let ga = root(&group, pieces[a].object);
             for b in a + 1..pieces.len() {
                 let gb = root(&group, pieces[b].object);
+                if ga == gb {
+                    continue;
+                }
                 let (larger, smaller) = if pieces[a].fit_count >= pieces[b].fit_count {
                     (a, b)
                 } else {
@@ -989,8 +992,7 @@ pub(super) fn join_across_holes(
                     }
                     None => false,
                 } || pieces[smaller].thin_in_plane(&cl, &nl, distance / 2.0);
-                if ga == gb
-                    || !coplanar
+                if !coplanar
                     || !same_chroma(
                         colours[pieces[a].faces[0] as usize],
                         colours[pieces[b].faces[0] as usize],
