@@ -1110,6 +1110,26 @@ mod tests {
         assert_eq!(span(&hull, 3.5), None);
     }
 
+    fn block(x: (u32, u32), y: (usize, usize), height: usize) -> Piece {
+        let pixels: Vec<(u32, usize)> = (y.0..y.1)
+            .flat_map(|y| (x.0..x.1).map(move |x| (x, y)))
+            .collect();
+        piece_of(&pixels, height)
+    }
+
+    #[test]
+    fn the_two_sides_of_a_band_across_a_face_reach_alike_along_it() {
+        // Strips left and right of a dark band, of one height: they cover the same rows.
+        let left = block((0, 10), (5, 45), 50);
+        let right = block((30, 45), (5, 45), 50);
+        assert!(alike_along_band(&left, &right) > 0.95);
+        // A narrow box standing on a wide one covers a third of its columns.
+        let wide = block((0, 60), (30, 45), 50);
+        let narrow = block((20, 40), (0, 20), 50);
+        let alike = alike_along_band(&wide, &narrow);
+        assert!(alike < 0.4, "{alike}");
+    }
+
     #[test]
     fn a_slanted_edge_narrows_the_span() {
         let hull = [(0.0, 0.0), (4.0, 0.0), (0.0, 4.0)].map(|(x, y)| Point2::new(x, y));
