@@ -959,9 +959,9 @@ mod tests {
 
     /// `scene` with the pixels of object `id` whose columns (as a share of the object's width,
     /// left to right) lie in `band` and whose rows lie in `rows` (shares of its height, top
-    /// to bottom) left without a return, but for one pixel in every `keep` x
-    /// `keep` block: a dark print the sensor barely sees. The truth keeps only the pixels with
-    /// a return, as the real frames' masks do.
+    /// to bottom) left without a return, but for one pixel in every `keep` x `keep` block: a
+    /// dark print the sensor barely sees. The truth keeps only the pixels with a return, as
+    /// the real frames' masks do.
     fn with_dark_band(
         scene: &(Camera, Shelf, DepthImage, LabelImage),
         id: ObjectId,
