@@ -524,6 +524,57 @@ fn face_pieces(
     (by_face, face_count)
 }
 
+/// Objects as groups of the labels they started as; of two groups joined, the smaller label
+/// names both.
+#[derive(Debug, Default)]
+struct LabelGroups(HashMap<u32, u32>);
+
+impl LabelGroups {
+    fn root(&self, mut label: u32) -> u32 {
+        while let Some(&up) = self.0.get(&label) {
+            label = up;
+        }
+        label
+    }
+
+    fn join(&mut self, a: u32, b: u32) {
+        let (a, b) = (self.root(a), self.root(b));
+        if a != b {
+            self.0.insert(a.max(b), a.min(b));
+        }
+    }
+
+    /// Each labelled pixel takes its group's label.
+    fn relabel(&self, labels: &mut [u32]) {
+        for l in labels.iter_mut().filter(|l| **l != NONE) {
+            *l = self.root(*l);
+        }
+    }
+}
+
+/// Whether two pieces stay apart whatever their geometry: the colour of their first faces
+/// differs, or a pair of their faces shows different `dominant` colours or is one that
+/// `faces_apart` names.
+fn kept_apart(
+    a: &Piece,
+    b: &Piece,
+    colours: &[Option<[f32; 2]>],
+    dominant: &[Option<[f32; 2]>],
+    params: &SegmentParams,
+    faces_apart: impl Fn(u32, u32) -> bool,
+) -> bool {
+    !same_chroma(
+        colours[a.faces[0] as usize],
+        colours[b.faces[0] as usize],
+        params,
+    ) || a.faces.iter().any(|&x| {
+        b.faces.iter().any(|&y| {
+            faces_apart(x, y)
+                || distinct_colours(dominant[x as usize], dominant[y as usize], params)
+        })
+    })
+}
+
 /// Joins objects whose faces are pieces of one plane, or two faces of one box, separated by
 /// something nearer (see the module's comment). `labels` holds each pixel's object and `faces`
 /// its face, [`NONE`] for none; objects join by relabelling. Two pieces never join where a face
@@ -586,18 +637,11 @@ pub(super) fn join_occluded(
         .into_values()
         .filter(|p| p.count >= params.min_patch)
         .collect();
-    // Objects as groups of the labels they started as.
-    let mut group: HashMap<u32, u32> = HashMap::new();
-    let root = |group: &HashMap<u32, u32>, mut l: u32| {
-        while let Some(&up) = group.get(&l) {
-            l = up;
-        }
-        l
-    };
+    let mut group = LabelGroups::default();
     // Whether any label of group `a` is paired with one of group `b`.
-    let linked = |pairs: &HashSet<(u32, u32)>, group: &HashMap<u32, u32>, a: u32, b: u32| {
+    let linked = |pairs: &HashSet<(u32, u32)>, group: &LabelGroups, a: u32, b: u32| {
         pairs.iter().any(|&(x, y)| {
-            let (rx, ry) = (root(group, x), root(group, y));
+            let (rx, ry) = (group.root(x), group.root(y));
             (rx, ry) == (a, b) || (rx, ry) == (b, a)
         })
     };
@@ -611,12 +655,12 @@ pub(super) fn join_occluded(
             let Some((ca, na, _)) = planes[a] else {
                 continue;
             };
-            let ga = root(&group, pieces[a].object);
+            let ga = group.root(pieces[a].object);
             for b in a + 1..pieces.len() {
                 let Some((cb, nb, _)) = planes[b] else {
                     continue;
                 };
-                let gb = root(&group, pieces[b].object);
+                let gb = group.root(pieces[b].object);
                 // The larger piece's plane is the surer one: a small piece's normal, a few
                 // degrees off, puts the far centroid centimetres from its plane.
                 let ((larger_centroid, larger_normal), (smaller_centroid, smaller)) =
@@ -643,21 +687,14 @@ pub(super) fn join_occluded(
                     && nb.dot(&(ca - cb)) < -distance;
                 if ga == gb
                     || !(coplanar || square)
-                    || !same_chroma(
-                        colours[pieces[a].faces[0] as usize],
-                        colours[pieces[b].faces[0] as usize],
+                    || kept_apart(
+                        &pieces[a],
+                        &pieces[b],
+                        &colours,
+                        dominant,
                         params,
+                        |x, y| touching.contains(&(x.min(y), x.max(y))),
                     )
-                    || pieces[a].faces.iter().any(|&x| {
-                        pieces[b].faces.iter().any(|&y| {
-                            touching.contains(&(x.min(y), x.max(y)))
-                                || distinct_colours(
-                                    dominant[x as usize],
-                                    dominant[y as usize],
-                                    params,
-                                )
-                        })
-                    })
                 {
                     continue;
                 }
@@ -671,7 +708,7 @@ pub(super) fn join_occluded(
                         .zip(&planes)
                         .enumerate()
                         .filter(move |&(k, (piece, _))| {
-                            k != a && k != b && root(groups, piece.object) == g
+                            k != a && k != b && groups.root(piece.object) == g
                         })
                         .filter_map(|(_, (_, plane))| plane.as_ref())
                 };
@@ -748,7 +785,7 @@ pub(super) fn join_occluded(
                 let front_meets_top = gap <= params.hidden_edge
                     && ((reaches(0) && nb.z >= top_up) || (reaches(1) && na.z >= top_up));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
-                    let gc = root(&group, c);
+                    let gc = group.root(c);
                     gc != ga
                         && gc != gb
                         && linked(&neighbours, &group, ga, gc)
@@ -768,11 +805,7 @@ pub(super) fn join_occluded(
         let Some((_, a, b, coplanar)) = best else {
             break;
         };
-        let (ga, gb) = (
-            root(&group, pieces[a].object),
-            root(&group, pieces[b].object),
-        );
-        group.insert(ga.max(gb), ga.min(gb));
+        group.join(pieces[a].object, pieces[b].object);
         // Pieces of one plane become one piece; square faces stay two, each with its plane.
         if coplanar {
             pieces[a] = pieces[a].merge(&pieces[b]);
@@ -781,11 +814,7 @@ pub(super) fn join_occluded(
             planes.remove(b);
         }
     }
-    for l in labels.iter_mut() {
-        if *l != NONE {
-            *l = root(&group, *l);
-        }
-    }
+    group.relabel(labels);
 }
 
 /// What the pixels inside the hull of two coplanar faces show, for [`join_across_holes`].
@@ -960,19 +989,13 @@ pub(super) fn join_across_holes(
         .filter(|p| p.count >= params.min_patch)
         .collect();
     let mut planes: Vec<_> = pieces.iter().map(flat).collect();
-    let mut group: HashMap<u32, u32> = HashMap::new();
-    let root = |group: &HashMap<u32, u32>, mut l: u32| {
-        while let Some(&up) = group.get(&l) {
-            l = up;
-        }
-        l
-    };
+    let mut group = LabelGroups::default();
     loop {
         let mut best: Option<(f64, usize, usize)> = None;
         for a in 0..pieces.len() {
-            let ga = root(&group, pieces[a].object);
+            let ga = group.root(pieces[a].object);
             for b in a + 1..pieces.len() {
-                let gb = root(&group, pieces[b].object);
+                let gb = group.root(pieces[b].object);
                 if ga == gb {
                     continue;
                 }
@@ -993,23 +1016,18 @@ pub(super) fn join_across_holes(
                     None => false,
                 } || pieces[smaller].thin_in_plane(&cl, &nl, distance / 2.0);
                 if !coplanar
-                    || !same_chroma(
-                        colours[pieces[a].faces[0] as usize],
-                        colours[pieces[b].faces[0] as usize],
+                    || kept_apart(
+                        &pieces[a],
+                        &pieces[b],
+                        &colours,
+                        dominant,
                         params,
-                    )
-                    || pieces[a].faces.iter().any(|&x| {
-                        pieces[b].faces.iter().any(|&y| {
+                        |x, y| {
                             borders
                                 .get(&(x.min(y), x.max(y)))
                                 .is_some_and(|&n| n >= params.min_border)
-                                || distinct_colours(
-                                    dominant[x as usize],
-                                    dominant[y as usize],
-                                    params,
-                                )
-                        })
-                    })
+                        },
+                    )
                 {
                     continue;
                 }
@@ -1025,7 +1043,7 @@ pub(super) fn join_across_holes(
                 let groups = &group;
                 let own = |i: usize| {
                     labels[i] != NONE && {
-                        let g = root(groups, labels[i]);
+                        let g = groups.root(labels[i]);
                         g == ga || g == gb
                     }
                 };
@@ -1055,21 +1073,13 @@ pub(super) fn join_across_holes(
         let Some((_, a, b)) = best else {
             break;
         };
-        let (ga, gb) = (
-            root(&group, pieces[a].object),
-            root(&group, pieces[b].object),
-        );
-        group.insert(ga.max(gb), ga.min(gb));
+        group.join(pieces[a].object, pieces[b].object);
         pieces[a] = pieces[a].merge(&pieces[b]);
         pieces.remove(b);
         planes[a] = flat(&pieces[a]);
         planes.remove(b);
     }
-    for l in labels.iter_mut() {
-        if *l != NONE {
-            *l = root(&group, *l);
-        }
-    }
+    group.relabel(labels);
 }
 
 #[cfg(test)]
