@@ -5,6 +5,7 @@
 //! what makes these passes fast.
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::scene::{Camera, DepthImage, Shelf};
 
@@ -78,19 +79,18 @@ impl Unprojection {
 pub fn from_depth(depth: &DepthImage, camera: &Camera) -> Cloud {
     let w = depth.width();
     let unproject = Unprojection::new(camera);
-    let n = depth.as_raw().len();
-    let mut cloud = Cloud {
-        points: Vec::with_capacity(n),
-        pixels: Vec::with_capacity(n),
-    };
-    for (i, &z) in depth.as_raw().iter().enumerate() {
-        if z > 0.0 && z.is_finite() {
+    // In pixel order, as the per-pixel passes expect.
+    let (points, pixels) = depth
+        .as_raw()
+        .par_iter()
+        .enumerate()
+        .filter(|(_, z)| **z > 0.0 && z.is_finite())
+        .map(|(i, &z)| {
             let (x, y) = ((i as u32 % w) as f32, (i as u32 / w) as f32);
-            cloud.points.push(unproject.point(x, y, z));
-            cloud.pixels.push(i as u32);
-        }
-    }
-    cloud
+            (unproject.point(x, y, z), i as u32)
+        })
+        .unzip();
+    Cloud { points, pixels }
 }
 
 /// Axis-aligned bounds in the world frame.
@@ -178,7 +178,8 @@ pub fn voxel_down_sample(points: &[Point3<f32>], size: f32) -> Voxels {
             sums[v as usize].1 += 1;
         }
     } else {
-        let mut map = std::collections::HashMap::with_capacity(points.len() / 4);
+        let mut map =
+            rustc_hash::FxHashMap::with_capacity_and_hasher(points.len() / 4, Default::default());
         for p in points {
             let next = sums.len() as u32;
             let v = *map.entry(cell_of(p)).or_insert(next);

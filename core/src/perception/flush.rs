@@ -12,9 +12,10 @@
 //! region growing across such a step, and its smoothness across such a crease, but each front
 //! is flat on its own.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use nalgebra::{Point2, Point3, Vector2, Vector3};
+use rustc_hash::FxHashMap;
 
 use super::organize::{NONE, Organized, four_neighbours};
 pub use super::params::FlushParams;
@@ -866,7 +867,7 @@ pub(super) fn split_flush_faces(
     // Pixels of each patch within each object. Neighbours along a row mostly share their
     // patch, so the last one found is tried first.
     let mut lists: Vec<((u32, u32), Vec<usize>)> = Vec::new();
-    let mut index: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut index: FxHashMap<(u32, u32), usize> = FxHashMap::default();
     let mut last: Option<((u32, u32), usize)> = None;
     for i in 0..labels.len() {
         if labels[i] == NONE || faces[i] == NONE || !frame.valid(i) {

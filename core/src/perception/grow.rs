@@ -2,9 +2,10 @@
 //! normals within the smoothness limit; small regions, threads and bands join their neighbours;
 //! patches meeting at convex edges become objects.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 
 use super::colour::same_part;
 use super::organize::{NONE, Organized, forward_neighbours, four_neighbours, same_chroma};
@@ -96,7 +97,7 @@ pub(super) fn region_growing(
     }
 
     // Borders between regions over continuous pixel pairs.
-    let mut borders: HashMap<(u32, u32), BorderLine> = HashMap::new();
+    let mut borders: FxHashMap<(u32, u32), BorderLine> = FxHashMap::default();
     for i in 0..n {
         let a = region[i];
         if a == NONE {
@@ -246,7 +247,7 @@ pub(super) fn region_growing(
     // front cut in two. Nor do they join when two faces would meet at an oblique angle, as
     // the fronts of two such boxes turned differently do.
     convex.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-    let mut faces: HashMap<u32, Vec<Face>> = HashMap::new();
+    let mut faces: FxHashMap<u32, Vec<Face>> = FxHashMap::default();
     let plane_of = |p: u32| {
         let s = stats[p as usize];
         Face {
@@ -318,15 +319,15 @@ pub(super) struct Patches<'a> {
 pub(super) fn join_bands(
     uf: &mut UnionFind,
     patches: &Patches,
-    borders: &HashMap<(u32, u32), BorderLine>,
+    borders: &FxHashMap<(u32, u32), BorderLine>,
     faces_of: &dyn Fn(u32) -> Vec<Face>,
     alike: &dyn Fn(u32, u32) -> bool,
     params: &SegmentParams,
 ) {
     // Objects as they stand before any band joins: their pixels, their deep pixels, and the
     // border each pair shares.
-    let mut pixels: HashMap<u32, usize> = HashMap::new();
-    let mut deep_pixels: HashMap<u32, usize> = HashMap::new();
+    let mut pixels: FxHashMap<u32, usize> = FxHashMap::default();
+    let mut deep_pixels: FxHashMap<u32, usize> = FxHashMap::default();
     for (p, &root) in patches.of.iter().enumerate() {
         if root as usize == p {
             let object = uf.find(root);
@@ -334,7 +335,7 @@ pub(super) fn join_bands(
             *deep_pixels.entry(object).or_default() += patches.deep[p];
         }
     }
-    let mut shared: HashMap<u32, BTreeMap<u32, usize>> = HashMap::new();
+    let mut shared: FxHashMap<u32, BTreeMap<u32, usize>> = FxHashMap::default();
     for (&(a, b), line) in borders {
         let (oa, ob) = (
             uf.find(patches.of[a as usize]),
@@ -397,7 +398,7 @@ pub(super) fn join_bands(
 /// colour, the band and the patch show one colour.
 pub(super) fn join_across_bands(
     uf: &mut UnionFind,
-    faces: &mut HashMap<u32, Vec<Face>>,
+    faces: &mut FxHashMap<u32, Vec<Face>>,
     patches: &Patches,
     borders: &BTreeMap<(u32, u32), BorderLine>,
     surface_of: &dyn Fn(u32) -> Option<Face>,
@@ -527,7 +528,7 @@ pub(super) fn give_threads_away(
         // Border pairs with the patch's body, with empty space, and with each patch large
         // enough to be a face.
         let (mut own, mut nothing) = (0usize, 0usize);
-        let mut by_patch: HashMap<u32, usize> = HashMap::new();
+        let mut by_patch: FxHashMap<u32, usize> = FxHashMap::default();
         for &i in &queue {
             for j in four_neighbours(i, w, h) {
                 if labels[j] == NONE {
@@ -560,13 +561,13 @@ pub(super) fn give_threads_away(
 /// Counts the region borders along `moved` pixels (each with the region it had) again: the
 /// pairs they are in leave the border they were on and join the one they are on now.
 pub(super) fn recount_borders(
-    borders: &mut HashMap<(u32, u32), BorderLine>,
+    borders: &mut FxHashMap<(u32, u32), BorderLine>,
     moved: &[(usize, u32)],
     region: &[u32],
     frame: &Organized,
     params: &SegmentParams,
 ) {
-    let had: HashMap<usize, u32> = moved.iter().copied().collect();
+    let had: FxHashMap<usize, u32> = moved.iter().copied().collect();
     let before = |k: usize| had.get(&k).copied().unwrap_or(region[k]);
     let key = |a: u32, b: u32| (a != NONE && b != NONE && a != b).then(|| (a.min(b), a.max(b)));
     // In the order the pixels moved, so that the sums come out the same from run to run.

@@ -1,7 +1,9 @@
 //! Joins after region growing: the parts of one face that a cut left apart, slivers too thin to
 //! be objects, and the faces of a small box seen as separate pieces.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::FxHashMap;
 
 use super::organize::{NONE, Organized, forward_neighbours, four_neighbours};
 use super::params::SegmentParams;
@@ -32,7 +34,7 @@ pub(super) fn join_cut_parts(
         object: u32,
         surface: SurfaceSums,
     }
-    let mut index: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut index: FxHashMap<(u32, u32), usize> = FxHashMap::default();
     let mut pieces: Vec<Piece> = Vec::new();
     let mut piece_of = vec![usize::MAX; n];
     for i in 0..n {
@@ -49,7 +51,7 @@ pub(super) fn join_cut_parts(
         piece_of[i] = k;
         pieces[k].surface.add(frame, i);
     }
-    let cut_of: HashMap<u32, usize> = cuts
+    let cut_of: FxHashMap<u32, usize> = cuts
         .iter()
         .enumerate()
         .flat_map(|(k, parts)| parts.iter().map(move |&part| (part, k)))
@@ -162,7 +164,7 @@ pub(super) fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usiz
         return;
     }
     let solid = solid_labels(labels, w, h, width);
-    let mut borders: HashMap<u32, HashMap<u32, usize>> = HashMap::new();
+    let mut borders: FxHashMap<u32, FxHashMap<u32, usize>> = FxHashMap::default();
     for i in 0..w * h {
         let a = labels[i];
         if a == NONE || solid[&a] {
@@ -175,7 +177,7 @@ pub(super) fn absorb_slivers(labels: &mut [u32], w: usize, h: usize, width: usiz
             }
         }
     }
-    let target: HashMap<u32, u32> = borders
+    let target: FxHashMap<u32, u32> = borders
         .into_iter()
         .filter_map(|(a, counts)| {
             let best = counts
@@ -308,7 +310,7 @@ pub(super) fn join_small_box_faces(
     let mut names: Vec<u32> = pairs.iter().flat_map(|&(a, b)| [a, b]).collect();
     names.sort_unstable();
     names.dedup();
-    let index: HashMap<u32, u32> = names
+    let index: FxHashMap<u32, u32> = names
         .iter()
         .enumerate()
         .map(|(k, &l)| (l, k as u32))

@@ -68,7 +68,16 @@ impl Frame {
     pub fn compartment(&self, params: &SegmentParams) -> (Shelf, Camera, segment::Walls) {
         match self.shelf {
             Some(shelf) => (shelf, self.camera, segment::Walls::Given),
-            None => match shelf::fit_around(&self.depth, &self.camera, params.fit_stray_share) {
+            None => match shelf::fit_around(
+                &self.depth,
+                &self.camera,
+                params.fit_stray_share,
+                resolution::factor(
+                    self.depth.width(),
+                    self.depth.height(),
+                    params.working_pixels,
+                ),
+            ) {
                 Some((shelf, camera)) => (shelf, camera, segment::Walls::Seen),
                 None => (Shelf::default(), self.camera, segment::Walls::Seen),
             },

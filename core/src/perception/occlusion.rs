@@ -16,9 +16,10 @@
 //! it, a dark print or a shine: then holes lie between the pieces, with a few returns in their
 //! plane ([`join_across_holes`]).
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::BTreeMap;
 
 use nalgebra::{Matrix3, Point2, Point3, Vector2, Vector3};
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use crate::scene::convex_hull;
 
@@ -219,7 +220,7 @@ struct Inside {
     /// sides of an occluder is not.
     separated: bool,
     /// The objects whose pixels are the nearer surfaces.
-    nearer_objects: HashSet<u32>,
+    nearer_objects: FxHashSet<u32>,
     /// Of two square faces: their pixels in front of the other face's plane, which no box's
     /// faces have.
     beyond_crease: usize,
@@ -383,7 +384,7 @@ fn inside(
     let pixel = |k: usize| (y0 + k / gw) * w + x0 + k % gw;
     // What stands in front stands on something: the foot of a box resting on the plane is
     // within noise of it, yet it is the occluder's, not a gap in it.
-    let own_objects: HashSet<u32> = (0..grid.len())
+    let own_objects: FxHashSet<u32> = (0..grid.len())
         .filter(|&k| matches!(grid[k], Cell::Object(_)))
         .map(|k| labels[pixel(k)])
         .collect();
@@ -527,7 +528,7 @@ fn face_pieces(
 /// Objects as groups of the labels they started as; of two groups joined, the smaller label
 /// names both.
 #[derive(Debug, Default)]
-struct LabelGroups(HashMap<u32, u32>);
+struct LabelGroups(FxHashMap<u32, u32>);
 
 impl LabelGroups {
     fn root(&self, mut label: u32) -> u32 {
@@ -597,8 +598,8 @@ pub(super) fn join_occluded(
     // piece apart when its edge with the top fails a test.) Objects a few pixels apart along a
     // row or column are neighbours: an occluder borders what it hides across the sensor's
     // shadow at its edge (`occluder_reach`).
-    let mut touching: HashSet<(u32, u32)> = HashSet::new();
-    let mut neighbours: HashSet<(u32, u32)> = HashSet::new();
+    let mut touching: FxHashSet<(u32, u32)> = FxHashSet::default();
+    let mut neighbours: FxHashSet<(u32, u32)> = FxHashSet::default();
     for i in 0..w * h {
         let a = labels[i];
         if a == NONE {
@@ -638,19 +639,28 @@ pub(super) fn join_occluded(
         .filter(|p| p.count >= params.min_patch)
         .collect();
     let mut group = LabelGroups::default();
-    // Whether any label of group `a` is paired with one of group `b`.
-    let linked = |pairs: &HashSet<(u32, u32)>, group: &LabelGroups, a: u32, b: u32| {
-        pairs.iter().any(|&(x, y)| {
-            let (rx, ry) = (group.root(x), group.root(y));
-            (rx, ry) == (a, b) || (rx, ry) == (b, a)
-        })
-    };
     // Each piece's plane, when its points lie in one.
     let flat = |p: &Piece| p.plane(&eye).filter(|plane| plane.2 <= distance / 2.0);
     let mut planes: Vec<_> = pieces.iter().map(flat).collect();
     // Join the best pair, then look again: a face cut in three comes together piece by piece.
     loop {
         let mut best: Option<(f64, usize, usize, bool)> = None;
+        // The groups each group borders, for the occluder test below: a pair with no third
+        // group bordering both cannot pass it, so its hull is never tallied.
+        let mut bordering: FxHashMap<u32, FxHashSet<u32>> = FxHashMap::default();
+        for &(x, y) in &neighbours {
+            let (rx, ry) = (group.root(x), group.root(y));
+            if rx != ry {
+                bordering.entry(rx).or_default().insert(ry);
+                bordering.entry(ry).or_default().insert(rx);
+            }
+        }
+        let borders = |a: u32, c: u32| bordering.get(&a).is_some_and(|n| n.contains(&c));
+        let share_a_neighbour = |a: u32, b: u32| {
+            bordering
+                .get(&a)
+                .is_some_and(|n| n.iter().any(|&c| c != b && borders(b, c)))
+        };
         for a in 0..pieces.len() {
             let Some((ca, na, _)) = planes[a] else {
                 continue;
@@ -687,6 +697,7 @@ pub(super) fn join_occluded(
                     && nb.dot(&(ca - cb)) < -distance;
                 if ga == gb
                     || !(coplanar || square)
+                    || !share_a_neighbour(ga, gb)
                     || kept_apart(
                         &pieces[a],
                         &pieces[b],
@@ -786,10 +797,7 @@ pub(super) fn join_occluded(
                     && ((reaches(0) && nb.z >= top_up) || (reaches(1) && na.z >= top_up));
                 let occluder_borders_both = tally.nearer_objects.iter().any(|&c| {
                     let gc = group.root(c);
-                    gc != ga
-                        && gc != gb
-                        && linked(&neighbours, &group, ga, gc)
-                        && linked(&neighbours, &group, gb, gc)
+                    gc != ga && gc != gb && borders(ga, gc) && borders(gb, gc)
                 });
                 if stray <= f64::from(params.occluded_stray)
                     && beyond <= f64::from(params.occluded_stray)
@@ -958,8 +966,8 @@ pub(super) fn join_across_holes(
     let (by_face, face_count) = face_pieces(labels, faces, frame, params);
     // Border pixels per pair of faces: region growing judged the edge of faces sharing
     // `min_border` of them and kept the faces apart; fewer, it never judged.
-    let mut borders: HashMap<(u32, u32), usize> = HashMap::new();
-    let mut sizes: HashMap<u32, usize> = HashMap::new();
+    let mut borders: FxHashMap<(u32, u32), usize> = FxHashMap::default();
+    let mut sizes: FxHashMap<u32, usize> = FxHashMap::default();
     for i in 0..labels.len() {
         if labels[i] == NONE {
             continue;

@@ -2,6 +2,7 @@
 //! on the image grid the per-pixel stages walk.
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use super::cloud;
 use super::params::SegmentParams;
@@ -214,30 +215,32 @@ pub(super) fn chromaticity(colour: &RgbImage, min_brightness: f32) -> Vec<[f32; 
 }
 
 pub(super) fn smooth_depth(depth: &DepthImage, radius: u32, jump: f32) -> Vec<f32> {
-    let (w, h) = (depth.width() as i64, depth.height() as i64);
+    let (w, h) = (depth.width() as usize, depth.height() as usize);
     let raw = depth.as_raw();
-    let r = i64::from(radius);
+    let r = radius as usize;
     let mut out = vec![0.0f32; raw.len()];
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            let d0 = raw[i];
-            if d0 <= 0.0 {
-                continue;
-            }
-            let (mut sum, mut n) = (0.0f32, 0u32);
-            for yy in (y - r).max(0)..=(y + r).min(h - 1) {
-                for xx in (x - r).max(0)..=(x + r).min(w - 1) {
-                    let d = raw[(yy * w + xx) as usize];
-                    if d > 0.0 && (d - d0).abs() < jump {
-                        sum += d;
-                        n += 1;
+    // Rows are independent: each reads the raw depth only.
+    out.par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            let rows = y.saturating_sub(r)..=(y + r).min(h - 1);
+            for (x, smoothed) in row.iter_mut().enumerate() {
+                let d0 = raw[y * w + x];
+                if d0 <= 0.0 {
+                    continue;
+                }
+                let (mut sum, mut n) = (0.0f32, 0u32);
+                for yy in rows.clone() {
+                    for &d in &raw[yy * w + x.saturating_sub(r)..=yy * w + (x + r).min(w - 1)] {
+                        if d > 0.0 && (d - d0).abs() < jump {
+                            sum += d;
+                            n += 1;
+                        }
                     }
                 }
+                *smoothed = sum / n as f32;
             }
-            out[i] = sum / n as f32;
-        }
-    }
+        });
     out
 }
 
@@ -251,22 +254,26 @@ pub(super) fn organize(
     let smoothed = smooth_depth(depth, params.smoothing_radius, params.smoothing_jump);
     let unproject = cloud::Unprojection::new(camera);
     let nan = Point3::new(f32::NAN, f32::NAN, f32::NAN);
-    let mut points = vec![nan; w * h];
-    let mut footprint = vec![0.0; w * h];
-    for (i, &z) in smoothed.iter().enumerate() {
-        if z > 0.0 && z.is_finite() {
-            points[i] = unproject.point((i % w) as f32, (i / w) as f32, z);
-            footprint[i] = unproject.footprint(z);
-        }
-    }
+    let (points, footprint): (Vec<_>, Vec<_>) = smoothed
+        .par_iter()
+        .enumerate()
+        .map(|(i, &z)| {
+            if z > 0.0 && z.is_finite() {
+                let point = unproject.point((i % w) as f32, (i / w) as f32, z);
+                (point, unproject.footprint(z))
+            } else {
+                (nan, 0.0)
+            }
+        })
+        .unzip();
     let eye = unproject.eye();
     let r = params.normal_radius as usize;
-    let mut normals = vec![Vector3::zeros(); w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
+    let normals: Vec<Vector3<f32>> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
             if points[i].x.is_nan() {
-                continue;
+                return Vector3::zeros();
             }
             // Central differences where both sides have a return, one-sided otherwise.
             let pick = |a: Option<usize>, b: Option<usize>| -> Option<Vector3<f32>> {
@@ -286,20 +293,22 @@ pub(super) fn organize(
                 y.checked_sub(r).map(|yy| yy * w + x),
                 (y + r < h).then(|| (y + r) * w + x),
             );
-            if let (Some(du), Some(dv)) = (du, dv) {
-                let n = du.cross(&dv);
-                let len = n.norm();
-                if len > 0.0 {
-                    let n = n / len;
-                    normals[i] = if n.dot(&(eye - points[i])) < 0.0 {
-                        -n
-                    } else {
-                        n
-                    };
-                }
+            let (Some(du), Some(dv)) = (du, dv) else {
+                return Vector3::zeros();
+            };
+            let n = du.cross(&dv);
+            let len = n.norm();
+            if len <= 0.0 {
+                return Vector3::zeros();
             }
-        }
-    }
+            let n = n / len;
+            if n.dot(&(eye - points[i])) < 0.0 {
+                -n
+            } else {
+                n
+            }
+        })
+        .collect();
     Organized {
         width: w,
         height: h,

@@ -1,9 +1,8 @@
 //! Patches and the edges between them: the sums a surface is fitted from, the line two patches
 //! share, and the tests that say whether two faces can be one box's.
 
-use std::collections::HashMap;
-
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 
 use super::organize::{NONE, Organized, distinct_colours};
 use super::params::SegmentParams;
@@ -238,9 +237,14 @@ pub(super) fn convexity(
 
 /// Whether each label is somewhere `width` pixels wide, across and down at once (at some pixel
 /// the label runs `width / 2` pixels on to every side).
-pub(super) fn solid_labels(labels: &[u32], w: usize, h: usize, width: usize) -> HashMap<u32, bool> {
+pub(super) fn solid_labels(
+    labels: &[u32],
+    w: usize,
+    h: usize,
+    width: usize,
+) -> FxHashMap<u32, bool> {
     let core = core_pixels(labels, w, h, width);
-    let mut solid: HashMap<u32, bool> = HashMap::new();
+    let mut solid: FxHashMap<u32, bool> = FxHashMap::default();
     for (i, &l) in labels.iter().enumerate() {
         if l != NONE {
             *solid.entry(l).or_default() |= core[i];

@@ -3,6 +3,8 @@
 //! view on every sensor, and a 1280 x 1024 frame costs what a 640 x 512 one does. The masks go
 //! back to the frame's own size.
 
+use rayon::prelude::*;
+
 use crate::scene::{Camera, DepthImage, Intrinsics, LabelImage, RgbImage};
 
 /// The whole number of camera pixels per working pixel along each side for a working area of
@@ -16,41 +18,64 @@ pub fn factor(width: u32, height: u32, working_pixels: f64) -> u32 {
 /// returns (a mean would invent points between a box and what lies behind it).
 pub fn reduce_depth(depth: &DepthImage, k: u32) -> DepthImage {
     let (w, h) = (depth.width() / k, depth.height() / k);
-    let mut block = Vec::with_capacity((k * k) as usize);
-    DepthImage::from_fn(w, h, |x, y| {
-        block.clear();
-        for yy in y * k..(y + 1) * k {
-            for xx in x * k..(x + 1) * k {
-                let z = depth.get_pixel(xx, yy).0[0];
-                if z > 0.0 && z.is_finite() {
-                    block.push(z);
+    let mut reduced = DepthImage::new(w, h);
+    reduced
+        .par_chunks_mut(w.max(1) as usize)
+        .enumerate()
+        .for_each_init(
+            || Vec::with_capacity((k * k) as usize),
+            |block, (y, row)| {
+                let y = y as u32;
+                for (x, out) in row.iter_mut().enumerate() {
+                    let x = x as u32;
+                    block.clear();
+                    for yy in y * k..(y + 1) * k {
+                        for xx in x * k..(x + 1) * k {
+                            let z = depth.get_pixel(xx, yy).0[0];
+                            if z > 0.0 && z.is_finite() {
+                                block.push(z);
+                            }
+                        }
+                    }
+                    // Half the block or more must return, or the reduced pixel is a hole as
+                    // most of it is.
+                    if block.len() * 2 >= (k * k) as usize {
+                        let mid = block.len() / 2;
+                        block.select_nth_unstable_by(mid, f32::total_cmp);
+                        *out = block[mid];
+                    }
                 }
-            }
-        }
-        // Half the block or more must return, or the reduced pixel is a hole as most of it is.
-        if block.len() * 2 < (k * k) as usize {
-            return image::Luma([0.0]);
-        }
-        let mid = block.len() / 2;
-        block.select_nth_unstable_by(mid, f32::total_cmp);
-        image::Luma([block[mid]])
-    })
+            },
+        );
+    reduced
 }
 
 /// The colour of each block, averaged.
 pub fn reduce_colour(colour: &RgbImage, k: u32) -> RgbImage {
     let (w, h) = (colour.width() / k, colour.height() / k);
-    RgbImage::from_fn(w, h, |x, y| {
-        let mut sum = [0u32; 3];
-        for yy in y * k..(y + 1) * k {
-            for xx in x * k..(x + 1) * k {
-                for (s, c) in sum.iter_mut().zip(colour.get_pixel(xx, yy).0) {
-                    *s += u32::from(c);
+    let (k, stride) = (k as usize, colour.width() as usize * 3);
+    let raw = colour.as_raw();
+    let mut reduced = RgbImage::new(w, h);
+    reduced
+        .par_chunks_mut((w as usize * 3).max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, out) in row.chunks_exact_mut(3).enumerate() {
+                let mut sum = [0u32; 3];
+                for yy in y * k..(y + 1) * k {
+                    let start = yy * stride + x * k * 3;
+                    for pixel in raw[start..start + k * 3].chunks_exact(3) {
+                        for (s, &c) in sum.iter_mut().zip(pixel) {
+                            *s += u32::from(c);
+                        }
+                    }
+                }
+                for (o, s) in out.iter_mut().zip(sum) {
+                    *o = (s / (k * k) as u32) as u8;
                 }
             }
-        }
-        image::Rgb(sum.map(|s| (s / (k * k)) as u8))
-    })
+        });
+    reduced
 }
 
 /// The same camera seeing the reduced image: pixel centres move with the blocks.
@@ -81,17 +106,25 @@ pub fn expand_masks(
     jump: f32,
 ) -> LabelImage {
     let (rw, rh) = reduced.dimensions();
-    LabelImage::from_fn(depth.width(), depth.height(), |x, y| {
-        let (bx, by) = ((x / k).min(rw - 1), (y / k).min(rh - 1));
-        let label = reduced.get_pixel(bx, by).0[0];
-        let z = depth.get_pixel(x, y).0[0];
-        let zb = small.get_pixel(bx, by).0[0];
-        if label != 0 && z > 0.0 && zb > 0.0 && (z - zb).abs() > jump {
-            image::Luma([0])
-        } else {
-            image::Luma([label])
-        }
-    })
+    let mut expanded = LabelImage::new(depth.width(), depth.height());
+    expanded
+        .par_chunks_mut(depth.width().max(1) as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let y = y as u32;
+            for (x, out) in row.iter_mut().enumerate() {
+                let x = x as u32;
+                let (bx, by) = ((x / k).min(rw - 1), (y / k).min(rh - 1));
+                let label = reduced.get_pixel(bx, by).0[0];
+                let z = depth.get_pixel(x, y).0[0];
+                let zb = small.get_pixel(bx, by).0[0];
+                // A pixel off its block's depth is the edge of something else, not the label's.
+                if !(label != 0 && z > 0.0 && zb > 0.0 && (z - zb).abs() > jump) {
+                    *out = label;
+                }
+            }
+        });
+    expanded
 }
 
 #[cfg(test)]
@@ -142,5 +175,23 @@ mod tests {
         assert_eq!(full.dimensions(), (8, 4));
         assert_eq!(full.get_pixel(3, 3).0[0], 1);
         assert_eq!(full.get_pixel(4, 3).0[0], 0);
+    }
+
+    #[test]
+    fn a_reduced_colour_image_averages_each_block_and_drops_the_odd_edge() {
+        // 5 x 3: the last column and row fall outside every whole 2 x 2 block.
+        let colour = RgbImage::from_fn(5, 3, |x, y| match (x, y) {
+            (4, _) | (_, 2) => image::Rgb([255, 255, 255]),
+            (0..=1, _) => image::Rgb([10 * (x + 2 * y) as u8, 100, 0]),
+            _ => image::Rgb([0, 0, 200]),
+        });
+        let small = reduce_colour(&colour, 2);
+        assert_eq!(small.dimensions(), (2, 1));
+        assert_eq!(
+            small.get_pixel(0, 0).0,
+            [15, 100, 0],
+            "(0 + 10 + 20 + 30) / 4"
+        );
+        assert_eq!(small.get_pixel(1, 0).0, [0, 0, 200]);
     }
 }

@@ -6,10 +6,11 @@
 //! painting labels back) walk the pixel grid; the unorganized steps (voxels, RANSAC, k-d tree
 //! clustering, PCA) run on the cloud.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use image::Luma;
 use nalgebra::Vector3;
+use rustc_hash::FxHashMap;
 
 pub use super::boxes::boxes_of_masks;
 use super::boxes::object_boxes;
@@ -242,7 +243,7 @@ fn whole_objects(
 
 /// Final ids 1..=n for the labels that cover at least `min_pixels`, left to right by centroid.
 fn relabel(labels: &[u32], width: u32, height: u32, min_pixels: usize) -> LabelImage {
-    let mut stats: HashMap<u32, (usize, f64)> = HashMap::new();
+    let mut stats: FxHashMap<u32, (usize, f64)> = FxHashMap::default();
     for (i, &l) in labels.iter().enumerate() {
         if l != NONE {
             let e = stats.entry(l).or_default();
@@ -257,7 +258,7 @@ fn relabel(labels: &[u32], width: u32, height: u32, min_pixels: usize) -> LabelI
         .collect();
     kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     kept.truncate(usize::from(ObjectId::MAX));
-    let ids: HashMap<u32, ObjectId> = kept
+    let ids: FxHashMap<u32, ObjectId> = kept
         .iter()
         .enumerate()
         .map(|(k, &(_, l))| (l, (k + 1) as ObjectId))

@@ -2,7 +2,7 @@
 //! Its walls are searched where the points end, and a surface found there is taken for a wall
 //! only when the frame shows it as one (see `segment::seen_as_wall`).
 
-use nalgebra::{Translation3, Vector3};
+use nalgebra::{Point3, Translation3, Vector3};
 
 use super::cloud;
 use crate::scene::{Camera, DepthImage, Shelf};
@@ -14,14 +14,25 @@ const MIN_POINTS: usize = 16;
 /// camera moved into that compartment's frame (origin at the front-left corner of its floor).
 /// `None` when the frame has too few points to span anything. `stray_share` of the points at
 /// each end of an axis are taken for stray returns (flying pixels, ringing), not for the extent
-/// of what is seen.
+/// of what is seen. Every `stride`-th pixel along each side is enough to place the ends of a
+/// frame of a million pixels: they are quantiles, not single points.
 pub fn fit_around(
     depth: &DepthImage,
     camera: &Camera,
     stray_share: f64,
+    stride: u32,
 ) -> Option<(Shelf, Camera)> {
-    let cloud = cloud::from_depth(depth, camera);
-    let n = cloud.points.len();
+    let unproject = cloud::Unprojection::new(camera);
+    let stride = stride.max(1) as usize;
+    let points: Vec<Point3<f32>> = (0..depth.height())
+        .step_by(stride)
+        .flat_map(|y| (0..depth.width()).step_by(stride).map(move |x| (x, y)))
+        .filter_map(|(x, y)| {
+            let z = depth.get_pixel(x, y).0[0];
+            (z > 0.0 && z.is_finite()).then(|| unproject.point(x as f32, y as f32, z))
+        })
+        .collect();
+    let n = points.len();
     if n < MIN_POINTS {
         return None;
     }
@@ -31,7 +42,7 @@ pub fn fit_around(
     let mut values: Vec<f32> = Vec::with_capacity(n);
     for k in 0..3 {
         values.clear();
-        values.extend(cloud.points.iter().map(|p| p[k]));
+        values.extend(points.iter().map(|p| p[k]));
         values.select_nth_unstable_by(cut, f32::total_cmp);
         lo[k] = f64::from(values[cut]);
         values.select_nth_unstable_by(n - 1 - cut, f32::total_cmp);
@@ -62,7 +73,7 @@ mod tests {
         let depth = DepthImage::from_fn(64, 48, |x, y| {
             image::Luma([if x == 5 && y < 2 { 3.0 } else { 0.6 }])
         });
-        let (fitted, moved) = fit_around(&depth, &camera, 0.002).unwrap();
+        let (fitted, moved) = fit_around(&depth, &camera, 0.002, 1).unwrap();
         assert!(fitted.depth < 0.01, "strays set the depth: {fitted:?}");
         assert!(fitted.width > 0.3 && fitted.height > 0.2, "{fitted:?}");
         // Every point now lies inside the compartment, to within the trimmed strays.
@@ -81,6 +92,32 @@ mod tests {
             "{inside} of {}",
             cloud.points.len()
         );
-        assert!(fit_around(&DepthImage::new(64, 48), &camera, 0.002).is_none());
+        assert!(fit_around(&DepthImage::new(64, 48), &camera, 0.002, 1).is_none());
+    }
+
+    #[test]
+    fn every_third_pixel_places_the_compartment_as_all_of_them_do() {
+        let shelf = Shelf::default();
+        let camera = Camera::default_for(&shelf, 300, 240);
+        // A surface sloping away from the camera, so that every axis has a spread to trim.
+        let depth = DepthImage::from_fn(300, 240, |x, y| {
+            image::Luma([0.5 + 0.001 * x as f32 + 0.0005 * y as f32])
+        });
+        let (all, moved_all) = fit_around(&depth, &camera, 0.002, 1).unwrap();
+        let (some, moved_some) = fit_around(&depth, &camera, 0.002, 3).unwrap();
+        // The samples end within one stride of the frame's edge: three pixels' footprint.
+        let tolerance = 3.0 * (all.width / 300.0).max(all.height / 240.0);
+        for (a, b) in [
+            (all.width, some.width),
+            (all.depth, some.depth),
+            (all.height, some.height),
+        ] {
+            assert!((a - b).abs() <= tolerance, "{all:?} against {some:?}");
+        }
+        let shift = moved_all.pose.translation.vector - moved_some.pose.translation.vector;
+        assert!(
+            shift.norm() <= tolerance,
+            "the camera moved {shift:?} apart"
+        );
     }
 }

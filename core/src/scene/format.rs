@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use chrono::{DateTime, Utc};
 use image::{DynamicImage, ImageFormat, Luma};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -694,14 +695,17 @@ pub fn save(scene: &Scene, dir: &Path) -> Result<(), SceneError> {
     let depth_mm =
         image::ImageBuffer::<Luma<u16>, _>::from_raw(scene.depth.width(), scene.depth.height(), mm)
             .expect("buffer matches its own dimensions");
-    write_png(&dir.join(DEPTH_FILE), DynamicImage::ImageLuma16(depth_mm))?;
-    write_png(
-        &dir.join(MASKS_FILE),
-        DynamicImage::ImageLuma16(scene.masks.clone()),
-    )?;
+    let mut images = vec![
+        (DEPTH_FILE, DynamicImage::ImageLuma16(depth_mm)),
+        (MASKS_FILE, DynamicImage::ImageLuma16(scene.masks.clone())),
+    ];
     if let Some(rgb) = &scene.rgb {
-        write_png(&dir.join(RGB_FILE), DynamicImage::ImageRgb8(rgb.clone()))?;
+        images.push((RGB_FILE, DynamicImage::ImageRgb8(rgb.clone())));
     }
+    // Compressing the images is most of a save: they go at once.
+    images
+        .into_par_iter()
+        .try_for_each(|(name, image)| write_png(&dir.join(name), image))?;
     let mut text = serde_json::to_string_pretty(&file).expect("scene JSON always serialises");
     text.push('\n');
     crate::io::write_atomic(&json_path, text.as_bytes()).map_err(|source| SceneError::Write {
