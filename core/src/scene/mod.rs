@@ -154,16 +154,27 @@ impl Scene {
 /// The tight pixel box of every id in a label image, indexed by id.
 pub fn mask_boxes(masks: &LabelImage) -> BTreeMap<ObjectId, PixelBox> {
     let mut extents: BTreeMap<ObjectId, (u32, u32, u32, u32)> = BTreeMap::new();
-    for (x, y, px) in masks.enumerate_pixels() {
-        let id = px.0[0];
-        if id == 0 {
-            continue;
+    let width = masks.width() as usize;
+    // A run of one id along a row widens its box once: a mask is mostly long runs.
+    for (y, row) in masks.as_raw().chunks_exact(width.max(1)).enumerate() {
+        let y = y as u32;
+        let mut x = 0;
+        while x < row.len() {
+            let id = row[x];
+            let start = x;
+            while x < row.len() && row[x] == id {
+                x += 1;
+            }
+            if id == 0 {
+                continue;
+            }
+            let (first, last) = (start as u32, x as u32 - 1);
+            let e = extents.entry(id).or_insert((first, y, last, y));
+            e.0 = e.0.min(first);
+            e.1 = e.1.min(y);
+            e.2 = e.2.max(last);
+            e.3 = e.3.max(y);
         }
-        let e = extents.entry(id).or_insert((x, y, x, y));
-        e.0 = e.0.min(x);
-        e.1 = e.1.min(y);
-        e.2 = e.2.max(x);
-        e.3 = e.3.max(y);
     }
     extents
         .into_iter()
@@ -227,7 +238,23 @@ mod tests {
         masks.put_pixel(2, 3, Luma([5]));
         masks.put_pixel(6, 4, Luma([5]));
         masks.put_pixel(9, 7, Luma([2]));
+        // A run to the row's end, and one on the next row that starts further left.
+        for x in 4..10 {
+            masks.put_pixel(x, 0, Luma([7]));
+        }
+        for x in 1..3 {
+            masks.put_pixel(x, 1, Luma([7]));
+        }
         let boxes = mask_boxes(&masks);
+        assert_eq!(
+            boxes[&7],
+            PixelBox {
+                x: 1,
+                y: 0,
+                width: 9,
+                height: 2
+            }
+        );
         assert_eq!(
             boxes[&5],
             PixelBox {
