@@ -8,9 +8,9 @@
 //! than the plane. This step cuts a face in two where the cut explains open space, in the
 //! spirit of paper 003's bounding-box decomposition (eqs. 1-2), done in the face's plane and
 //! with hiding told apart from absence. A face is also cut where it is two fronts a few
-//! millimetres out of line, or turned a few degrees against each other: the sensor's noise lets
-//! region growing across such a step, and its smoothness across such a crease, but each front
-//! is flat on its own.
+//! millimetres out of line, or (when `crease_angle` asks) turned a few degrees against each
+//! other: the sensor's noise lets region growing across such a step, and its smoothness across
+//! such a crease, but each front is flat on its own.
 
 use std::collections::BTreeMap;
 

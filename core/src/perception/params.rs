@@ -158,8 +158,9 @@ pub struct SegmentParams {
     pub step_depth: f32,
     /// A face is also cut in two where its two parts are each flat and their planes meet at
     /// at least this angle along the seam: one box's face is flat, and region growing follows
-    /// a shallow crease between two boxes' fronts turned a few degrees against each other. 0
-    /// turns the test off (docs/import.md).
+    /// a shallow crease between two boxes' fronts turned a few degrees against each other.
+    /// Off (0) by default: under the active-stereo and structured-light profiles it mostly
+    /// cuts a box's face from the rim of the next (docs/import.md).
     pub crease_angle: f32,
     /// A face is also cut at a waist at most this wide where it is two convex parts and its
     /// hull holds open space theirs do not: fronts in one plane, one leaning, that touch at a
@@ -309,7 +310,7 @@ impl Default for SegmentParams {
             notch_share: 0.03,
             notch_depth: 0.01,
             step_depth: 0.003,
-            crease_angle: 8f32.to_radians(),
+            crease_angle: 0.0,
             waist_width: 0.032,
             cluster_tolerance: 0.009,
             min_cluster_voxels: 15,

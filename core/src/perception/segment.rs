@@ -1401,10 +1401,11 @@ mod tests {
     }
 
     #[test]
-    fn a_tilted_cube_whose_front_meets_a_box_behind_at_a_shallow_crease_is_apart_from_it() {
+    fn with_the_crease_test_a_tilted_cube_meeting_a_box_at_a_shallow_crease_is_apart_from_it() {
         // Seed 4, scene 43. A tilted cube stands in front of a box tilted a little otherwise,
         // their fronts touching along a crease too shallow for region growing to stop at. Each
-        // front is flat, and no step or notch tells them apart: only the bend between them.
+        // front is flat, and no step or notch tells them apart: only the bend between them,
+        // which `crease_angle` (off by default) judges.
         let scene = evaluation_scene_of(
             &[
                 (
@@ -1459,7 +1460,11 @@ mod tests {
             4,
             43,
         );
-        let scores = found(&scene, &SegmentParams::default());
+        let creased = SegmentParams {
+            crease_angle: 8f32.to_radians(),
+            ..SegmentParams::default()
+        };
+        let scores = found(&scene, &creased);
         assert!(scores.every_object_apart(), "{scores:?}");
         for id in [6, 8] {
             let found = scores
