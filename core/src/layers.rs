@@ -140,6 +140,7 @@ const PERCEPTION_STAGES: &[&str] = &[
     "obb",
     "params",
     "organize",
+    "backdrop",
     "cluster",
     "learned",
     "patch",

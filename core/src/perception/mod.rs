@@ -2,6 +2,7 @@
 //! becomes an ordinary [`Scene`] whose masks, 2D boxes and oriented 3D boxes come from
 //! [`segment`], so everything downstream works on it unchanged.
 
+mod backdrop;
 pub mod bag;
 mod boxes;
 pub mod cloud;

@@ -208,6 +208,24 @@ pub struct SegmentParams {
     /// ...and at most this share of its image region shows no return or something behind it:
     /// a real wall is seen wherever nothing stands in front of it.
     pub wall_gaps: f32,
+    /// A fitted compartment's backdrop (a tote's floor from above, a bin's back wall from the
+    /// front; perception/backdrop.rs) is a face of at least this share of the goods' pixels
+    /// (0 turns the search off)...
+    pub backdrop_share: f64,
+    /// ...holding at least this share of the object region growing made of it (a box's face
+    /// is joined to its other faces)...
+    pub backdrop_alone: f64,
+    /// ...whose outline ends by itself (the nearer surface, or open space beyond it) on at
+    /// most this share of the outline that tells: a floor or wall is hidden by what stands on
+    /// it and ends nowhere else.
+    pub backdrop_ending: f64,
+    /// An object with less than this share of its pixels within a backdrop's outline in the
+    /// image (a container's wall or rim, the cell around it) is not goods.
+    pub backdrop_inside: f64,
+    /// ...where the backdrop is a floor (its normal within `top_up` of world up) seen from
+    /// above: the cosine between its normal and the line of sight to it is at least this. A
+    /// floor seen at a grazing angle has the goods rising out of its outline in the image.
+    pub backdrop_steep: f64,
     /// Region growing: a small region and the neighbour it would join, each with at least
     /// this many pixels with a normal...
     pub hollow_pixels: usize,
@@ -327,6 +345,11 @@ impl Default for SegmentParams {
             dominant_share: 0.8,
             wall_span: 0.5,
             wall_gaps: 0.25,
+            backdrop_share: 0.15,
+            backdrop_alone: 0.8,
+            backdrop_ending: 0.25,
+            backdrop_inside: 0.5,
+            backdrop_steep: 0.7,
             hollow_pixels: 50,
             hollow_turn: 45f32.to_radians(),
             small_hollow: 0.1,
@@ -462,6 +485,11 @@ impl SegmentParams {
         "dominant_share",
         "wall_span",
         "wall_gaps",
+        "backdrop_share",
+        "backdrop_alone",
+        "backdrop_ending",
+        "backdrop_inside",
+        "backdrop_steep",
         "hollow_pixels",
         "hollow_turn",
         "small_hollow",
@@ -586,6 +614,11 @@ impl SegmentParams {
             "dominant_share" => (F32(&mut self.dominant_share), r(Number, 0.0, 1.0)),
             "wall_span" => (F32(&mut self.wall_span), r(Number, 0.0, 1.0)),
             "wall_gaps" => (F32(&mut self.wall_gaps), r(Number, 0.0, 1.0)),
+            "backdrop_share" => (F64(&mut self.backdrop_share), r(Number, 0.0, 1.0)),
+            "backdrop_alone" => (F64(&mut self.backdrop_alone), r(Number, 0.0, 1.0)),
+            "backdrop_ending" => (F64(&mut self.backdrop_ending), r(Number, 0.0, 1.0)),
+            "backdrop_inside" => (F64(&mut self.backdrop_inside), r(Number, 0.0, 1.0)),
+            "backdrop_steep" => (F64(&mut self.backdrop_steep), r(Number, 0.0, 1.0)),
             "hollow_pixels" => (Usize(&mut self.hollow_pixels), r(Count, 0.0, PIXELS)),
             "hollow_turn" => (F32(&mut self.hollow_turn), r(Degrees, 0.0, 180.0)),
             "small_hollow" => (F32(&mut self.small_hollow), r(Number, 0.0, 2.0)),

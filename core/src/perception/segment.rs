@@ -12,6 +12,7 @@ use image::Luma;
 use nalgebra::Vector3;
 use rustc_hash::FxHashMap;
 
+use super::backdrop;
 pub use super::boxes::boxes_of_masks;
 use super::boxes::object_boxes;
 use super::cloud::{self, Bounds};
@@ -130,7 +131,7 @@ pub fn segment_with_walls(
     }
 
     let cos_plane = params.plane_normal_angle.cos();
-    let foreground: Vec<bool> = (0..frame.points.len())
+    let mut foreground: Vec<bool> = (0..frame.points.len())
         .map(|i| {
             let p = &frame.points[i];
             if !frame.valid(i) || !bounds.contains(p) {
@@ -154,9 +155,36 @@ pub fn segment_with_walls(
         })
         .collect();
 
+    // A fitted compartment's walls are where the points end; the surface the goods stand in
+    // front of may lie nearer, with the cell around the container beyond it.
+    let mut first_growth = None;
+    if walls == Walls::Seen {
+        let grown = region_growing(&frame, &foreground, params);
+        let backdrops = backdrop::find(&frame, &grown.0, &grown.1, params);
+        if backdrops.is_empty() {
+            first_growth = Some(grown);
+        } else {
+            backdrop::clear(
+                &backdrops,
+                &frame,
+                &grown.0,
+                &grown.1,
+                &mut foreground,
+                params,
+            );
+            planes.extend(backdrops.iter().map(|b| FoundPlane {
+                name: "backdrop",
+                plane: b.plane,
+                inliers: b.pixels,
+            }));
+        }
+    }
+
     let (mut labels, faces, face_colours) = match params.method {
         Method::RegionGrowing => {
-            let grown = region_growing(&frame, &foreground, params);
+            let grown = first_growth
+                .take()
+                .unwrap_or_else(|| region_growing(&frame, &foreground, params));
             match goods_parts(&frame, &grown.1, &grown.2, params) {
                 Some(parts) => {
                     frame.parts = Some(parts);
