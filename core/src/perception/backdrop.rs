@@ -6,9 +6,9 @@
 //! ends only where something nearer stands on it, where another wall rises from it, or where
 //! the sensor returned nothing.
 //!
-//! Once found, the backdrop, everything behind its plane, and every object lying mostly outside
-//! its outline in the image (a container's walls and rim, the cell around the container) are
-//! not goods.
+//! Once found, the backdrop and everything behind its plane are not goods; where it is a floor
+//! seen from above, neither is an object lying mostly outside its outline in the image (a
+//! container's walls and rim, the cell around the container).
 
 use nalgebra::{Point2, Point3, Vector3};
 use rustc_hash::FxHashMap;
@@ -182,8 +182,8 @@ pub(super) fn find(
         let Some((plane, centre)) = plane_facing_camera(frame, faces, face) else {
             continue;
         };
-        // The faces that run on from it with no jump and whose outline, beside it, ends no
-        // more than its own does: where the surface curves, it is still the surface.
+        // The faces that run on from it with no jump along half their outline and hardly end
+        // by themselves: where the surface curves, it is still the surface.
         let mut own = vec![face];
         taken[f] = true;
         loop {
@@ -291,8 +291,9 @@ impl Backdrop {
     }
 }
 
-/// Takes off `foreground` the backdrops, what lies behind them, and each of region growing's
-/// first-pass `objects` of which less than `backdrop_inside` lies within some backdrop's outline.
+/// Takes off `foreground` the backdrops, what lies behind them, and, where some backdrop is a
+/// floor seen from above, each of region growing's first-pass `objects` of which less than
+/// `backdrop_inside` lies within such a floor's outline.
 pub(super) fn clear(
     backdrops: &[Backdrop],
     frame: &Organized,
