@@ -10,12 +10,12 @@
 //! seen from above, neither is an object lying mostly outside its outline in the image (a
 //! container's walls and rim, the cell around the container).
 
-use nalgebra::{Point2, Point3, Vector3};
+use nalgebra::{Point2, Point3};
 use rustc_hash::FxHashMap;
 
 use super::organize::{NONE, Organized, four_neighbours};
 use super::params::SegmentParams;
-use super::plane::Plane;
+use super::plane::{Plane, least_squares};
 use crate::scene::{convex_hull, in_convex};
 
 /// A surface the frame shows as the one the goods stand in front of.
@@ -44,13 +44,13 @@ struct Tally {
     touching: usize,
 }
 
-/// Every face's outline, by neighbour.
-struct Outlines(FxHashMap<(u32, u32), Tally>);
+/// Every face's outline, by neighbour: for each face, the neighbours it borders and how.
+struct Outlines(FxHashMap<u32, FxHashMap<u32, Tally>>);
 
 impl Outlines {
     fn of(frame: &Organized, faces: &[u32], params: &SegmentParams) -> Self {
         let (w, h) = (frame.width, frame.height);
-        let mut tallies: FxHashMap<(u32, u32), Tally> = FxHashMap::default();
+        let mut tallies: FxHashMap<u32, FxHashMap<u32, Tally>> = FxHashMap::default();
         for (i, &f) in faces.iter().enumerate() {
             if f == NONE {
                 continue;
@@ -60,7 +60,7 @@ impl Outlines {
                 if g == f {
                     continue;
                 }
-                let t = tallies.entry((f, g)).or_default();
+                let t = tallies.entry(f).or_default().entry(g).or_default();
                 if !frame.valid(j) {
                     t.ending += usize::from(ends_in_the_open(frame, i, j));
                 } else if frame.continuous(i, j, params) {
@@ -77,13 +77,24 @@ impl Outlines {
         Outlines(tallies)
     }
 
+    /// The neighbours `face` borders, and how.
+    fn of_face(&self, face: u32) -> impl Iterator<Item = (u32, &Tally)> {
+        self.0
+            .get(&face)
+            .into_iter()
+            .flat_map(|by| by.iter().map(|(&g, t)| (g, t)))
+    }
+
+    /// How `face` borders `neighbour`, where it does.
+    fn between(&self, face: u32, neighbour: u32) -> Option<&Tally> {
+        self.0.get(&face)?.get(&neighbour)
+    }
+
     /// The share of the outline of `face` that tells (hidden or ending) where it ends by
     /// itself; 1 where nothing tells.
     fn ending_share(&self, face: u32) -> f64 {
         let (hidden, ending) = self
-            .0
-            .iter()
-            .filter(|&(&(f, _), _)| f == face)
+            .of_face(face)
             .fold((0, 0), |(h, e), (_, t)| (h + t.hidden, e + t.ending));
         if hidden + ending == 0 {
             return 1.0;
@@ -96,12 +107,10 @@ impl Outlines {
     /// outline that tells. (A box's front standing on a floor meets it along one edge only.)
     fn continues(&self, face: u32, own: &[u32], ending: f64) -> bool {
         let (mut with_own, mut all) = (0, 0);
-        for (&(f, g), t) in &self.0 {
-            if f == face {
-                all += t.hidden + t.ending + t.touching;
-                if own.contains(&g) {
-                    with_own += t.touching;
-                }
+        for (g, t) in self.of_face(face) {
+            all += t.hidden + t.ending + t.touching;
+            if own.contains(&g) {
+                with_own += t.touching;
             }
         }
         2 * with_own >= all && self.ending_share(face) <= ending
@@ -187,23 +196,25 @@ pub(super) fn find(
         let mut own = vec![face];
         taken[f] = true;
         loop {
-            let grown: Vec<u32> = outlines
-                .0
+            let mut grown: Vec<u32> = own
                 .iter()
-                .filter(|&(&(g, b), t)| {
-                    g != NONE && !taken[g as usize] && own.contains(&b) && t.touching > 0
+                .flat_map(|&b| outlines.of_face(b).map(move |(g, _)| (g, b)))
+                .filter(|&(g, b)| {
+                    g != NONE
+                        && !taken[g as usize]
+                        && outlines.between(g, b).is_some_and(|t| t.touching > 0)
                 })
-                .map(|(&(g, _), _)| g)
+                .map(|(g, _)| g)
                 .filter(|&g| outlines.continues(g, &own, params.backdrop_ending))
                 .collect();
+            grown.sort_unstable();
+            grown.dedup();
             if grown.is_empty() {
                 break;
             }
             for g in grown {
-                if !taken[g as usize] {
-                    taken[g as usize] = true;
-                    own.push(g);
-                }
+                taken[g as usize] = true;
+                own.push(g);
             }
         }
         let hull = convex_hull(
@@ -257,21 +268,20 @@ fn plane_facing_camera(
     faces: &[u32],
     face: u32,
 ) -> Option<(Plane, Point3<f32>)> {
-    let points = faces
-        .iter()
-        .enumerate()
-        .filter(move |&(_, &l)| l == face)
-        .map(|(i, _)| frame.points[i]);
-    let mut plane = Plane::fit(points.clone())?;
-    let (sum, n) = points.fold((Vector3::zeros(), 0usize), |(s, n), p| {
-        (s + p.coords, n + 1)
-    });
-    let centre = Point3::from(sum / n.max(1) as f32);
-    if plane.normal.dot(&(frame.eye - centre)) < 0.0 {
-        plane.normal = -plane.normal;
-        plane.offset = -plane.offset;
+    let fit = least_squares(
+        faces
+            .iter()
+            .enumerate()
+            .filter(move |&(_, &l)| l == face)
+            .map(|(i, _)| frame.points[i]),
+    )?;
+    let centre = fit.mean.cast::<f32>();
+    let mut normal = fit.normal.cast::<f32>();
+    if normal.dot(&(frame.eye - centre)) < 0.0 {
+        normal = -normal;
     }
-    Some((plane, centre))
+    let offset = -normal.dot(&centre.coords);
+    Some((Plane { normal, offset }, centre))
 }
 
 impl Backdrop {
@@ -346,7 +356,7 @@ pub(super) fn clear(
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
+    use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
     use super::super::evaluate::match_masks;
     use super::super::segment::{Walls, segment_with_walls};
